@@ -481,6 +481,7 @@ _DP_A[6, :6] = [35 / 384, 0.0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84]
 _DP_B_EMBEDDED = np.array([5179 / 57600, 0.0, 7571 / 16695, 393 / 640, -92097 / 339200,
                            187 / 2100, 1 / 40])
 _DP_E = np.append(_DP_A[6, :6], 0.0) - _DP_B_EMBEDDED  # error estimate h sum_i E_i k_i
+_EXPLICIT_A, _EXPLICIT_E, _EXPLICIT_ORDER = _DP_A, _DP_E, 5.0
 _N_STATE = 8
 
 
@@ -912,21 +913,27 @@ def _make_numba_kernel():
     njit, prange = _numba.njit, _numba.prange
 
     @njit(cache=False)
-    def forces(u, v, r, row, a, b, locked, mu_lk, mu_lg, mu_lt, stiff, cs, sn, load, eps2,
-               jac, out_j):
+    def tyre_forces(u, v, r, table, accel_x, accel_y, eps2, jac):
+        """Body-frame (F_x, F_y, M_z), power, and if ``jac`` d(F_x, F_y, M_z)/d(u, v, r).
+
+        ``table`` is one trajectory's wheel table (built in ``kernel``); wheel loads are
+        N = max(N_static + t_x a_x + t_y a_y, 0) with (a_x, a_y) the body acceleration.
+        """
         fx_t = 0.0
         fy_t = 0.0
         mz_t = 0.0
         power = 0.0
-        if jac:
-            for k in range(9):
-                out_j[k] = 0.0
+        j0 = j1 = j2 = j3 = j4 = j5 = j6 = j7 = j8 = 0.0
         for w in range(4):
-            wx = u - r * b[w]
-            wy = v + r * a[w]
-            if locked[w]:
+            a = table[w, 0]
+            b = table[w, 1]
+            load = max(table[w, 9] + table[w, 10] * accel_x + table[w, 11] * accel_y, 0.0)
+            wx = u - r * b
+            wy = v + r * a
+            jxx = jxy = jyx = jyy = 0.0
+            if table[w, 2] > 0.0:  # locked
                 d2 = wx * wx + wy * wy + eps2
-                gain = mu_lk[row[0], w] * load[w] / np.sqrt(d2)
+                gain = table[w, 3] * load / np.sqrt(d2)
                 fx = -gain * wx
                 fy = -gain * wy
                 power += gain * (d2 - eps2)
@@ -936,19 +943,17 @@ def _make_numba_kernel():
                     jxy = q * wx * wy
                     jyx = jxy
                     jyy = q * wy * wy - gain
-            else:
-                c = cs[row[4], w]
-                s = sn[row[4], w]
+            else:  # rolling or braked, in the wheel frame
+                c = table[w, 7]
+                s = table[w, 8]
                 vl = c * wx + s * wy
                 vs = c * wy - s * wx
-                lim_l = mu_lg[row[1], w] * load[w]
-                lim_s = mu_lt[row[2], w] * load[w]
-                kap = lim_s / stiff[row[3], w]
-                kappa2 = kap * kap
+                lim_s = table[w, 5] * load
+                kappa = lim_s * table[w, 6]
                 vl2 = vl * vl
                 dl2 = vl2 + eps2
-                gl = lim_l / np.sqrt(dl2)
-                ds2 = vs * vs + kappa2 * vl2 + eps2
+                gl = table[w, 4] * load / np.sqrt(dl2)
+                ds2 = vs * vs + kappa * kappa * vl2 + eps2
                 gs = lim_s / np.sqrt(ds2)
                 fl = -gl * vl
                 fs = -gs * vs
@@ -957,79 +962,70 @@ def _make_numba_kernel():
                 fy = s * fl + c * fs
                 if jac:
                     jll = -gl * eps2 / dl2
-                    jss = -gs * (kappa2 * vl2 + eps2) / ds2
-                    jsl = gs * vs * kappa2 * vl / ds2
-                    cc = c * c
-                    ss = s * s
-                    csx = c * s
-                    jxx = cc * jll - csx * jsl + ss * jss
-                    jxy = csx * jll - ss * jsl - csx * jss
-                    jyx = csx * jll + cc * jsl - csx * jss
-                    jyy = ss * jll + csx * jsl + cc * jss
+                    jss = -gs * (kappa * kappa * vl2 + eps2) / ds2
+                    jsl = gs * vs * kappa * kappa * vl / ds2
+                    jxx = c * c * jll - c * s * jsl + s * s * jss
+                    jxy = c * s * jll - s * s * jsl - c * s * jss
+                    jyx = c * s * jll + c * c * jsl - c * s * jss
+                    jyy = s * s * jll + c * s * jsl + c * c * jss
             fx_t += fx
             fy_t += fy
-            mz_t += a[w] * fy - b[w] * fx
-            if jac:
-                jur = a[w] * jxy - b[w] * jxx
-                jvr = a[w] * jyy - b[w] * jyx
-                out_j[0] += jxx
-                out_j[1] += jxy
-                out_j[2] += jur
-                out_j[3] += jyx
-                out_j[4] += jyy
-                out_j[5] += jvr
-                out_j[6] += a[w] * jyx - b[w] * jxx
-                out_j[7] += a[w] * jyy - b[w] * jxy
-                out_j[8] += a[w] * jvr - b[w] * jur
-        return fx_t, fy_t, mz_t, power
+            mz_t += a * fy - b * fx
+            if jac:  # contact velocity w = B (u, v, r), B = [[1, 0, -b], [0, 1, a]]: J += B^T J_w B
+                jur = a * jxy - b * jxx
+                jvr = a * jyy - b * jyx
+                j0 += jxx
+                j1 += jxy
+                j2 += jur
+                j3 += jyx
+                j4 += jyy
+                j5 += jvr
+                j6 += a * jyx - b * jxx
+                j7 += a * jyy - b * jxy
+                j8 += a * jvr - b * jur
+        return fx_t, fy_t, mz_t, power, j0, j1, j2, j3, j4, j5, j6, j7, j8
 
     @njit(cache=False)
-    def derivs(y, row, a, b, locked, mu_lk, mu_lg, mu_lt, stiff, cs, sn, static, tx, ty,
-               transfer, mass, inertia, eps2, jac, out_f, out_j, load):
-        c = np.cos(y[3])
-        s = np.sin(y[3])
-        u = c * y[0] + s * y[1]
-        v = c * y[1] - s * y[0]
-        r = y[2]
-        for w in range(4):
-            load[w] = static[w]
-        if transfer:
-            fx, fy, mz, power = forces(u, v, r, row, a, b, locked, mu_lk, mu_lg, mu_lt, stiff,
-                                       cs, sn, load, eps2, False, out_j)
-            for w in range(4):
-                load[w] = max(static[w] + tx[w] * fx / mass + ty[w] * fy / mass, 0.0)
-        fx, fy, mz, power = forces(u, v, r, row, a, b, locked, mu_lk, mu_lg, mu_lt, stiff,
-                                   cs, sn, load, eps2, jac, out_j)
-        out_f[0] = (c * fx - s * fy) / mass
-        out_f[1] = (s * fx + c * fy) / mass
-        out_f[2] = mz / inertia
-        out_f[3] = r
-        out_f[4] = y[0]
-        out_f[5] = y[1]
-        out_f[6] = np.sqrt(y[0] * y[0] + y[1] * y[1])
-        out_f[7] = power
-        if jac:
-            j0 = out_j[0]
-            j1 = out_j[1]
-            j2 = out_j[2]
-            j3 = out_j[3]
-            j4 = out_j[4]
-            j5 = out_j[5]
-            j6 = out_j[6]
-            j7 = out_j[7]
-            p0 = c * j0 - s * j3
-            p1 = c * j1 - s * j4
-            p2 = s * j0 + c * j3
-            p3 = s * j1 + c * j4
-            out_j[0] = (p0 * c - p1 * s) / mass
-            out_j[1] = (p0 * s + p1 * c) / mass
-            out_j[2] = (c * j2 - s * j5) / mass
-            out_j[3] = (p2 * c - p3 * s) / mass
-            out_j[4] = (p2 * s + p3 * c) / mass
-            out_j[5] = (s * j2 + c * j5) / mass
-            out_j[6] = (j6 * c - j7 * s) / inertia
-            out_j[7] = (j6 * s + j7 * c) / inertia
-            out_j[8] = out_j[8] / inertia
+    def accelerations(vx, vy, r, psi, table, transfer, mass, inertia, eps2, jac):
+        """(dV_x/dt, dV_y/dt, dr/dt), the tyre power, and if ``jac`` the global velocity
+        Jacobian (row-major, as ``_global_jacobian``); scalars in and out."""
+        c = np.cos(psi)
+        s = np.sin(psi)
+        u = c * vx + s * vy
+        v = c * vy - s * vx
+        accel_x = 0.0
+        accel_y = 0.0
+        if transfer:  # quasi-static load transfer from the forces at static loads
+            f = tyre_forces(u, v, r, table, 0.0, 0.0, eps2, False)
+            accel_x = f[0] / mass
+            accel_y = f[1] / mass
+        (fx, fy, mz, power, j0, j1, j2, j3, j4, j5, j6, j7,
+         j8) = tyre_forces(u, v, r, table, accel_x, accel_y, eps2, jac)
+        ax = (c * fx - s * fy) / mass
+        ay = (s * fx + c * fy) / mass
+        alpha = mz / inertia
+        if not jac:
+            return ax, ay, alpha, power, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+        p0 = c * j0 - s * j3
+        p1 = c * j1 - s * j4
+        p2 = s * j0 + c * j3
+        p3 = s * j1 + c * j4
+        return (ax, ay, alpha, power,
+                (p0 * c - p1 * s) / mass, (p0 * s + p1 * c) / mass, (c * j2 - s * j5) / mass,
+                (p2 * c - p3 * s) / mass, (p2 * s + p3 * c) / mass, (s * j2 + c * j5) / mass,
+                (j6 * c - j7 * s) / inertia, (j6 * s + j7 * c) / inertia, j8 / inertia)
+
+    @njit(cache=False)
+    def store_derivative(dst, k, y, d):
+        """Row k of dst: the state derivative at y, from ``accelerations``' output d."""
+        dst[k, 0] = d[0]
+        dst[k, 1] = d[1]
+        dst[k, 2] = d[2]
+        dst[k, 3] = y[2]
+        dst[k, 4] = y[0]
+        dst[k, 5] = y[1]
+        dst[k, 6] = np.sqrt(y[0] * y[0] + y[1] * y[1])
+        dst[k, 7] = d[3]
 
     @njit(cache=False)
     def rest_measure(y, rest_speed, rest_yaw):
@@ -1037,48 +1033,63 @@ def _make_numba_kernel():
                    abs(y[2]) / rest_yaw) - 1.0
 
     @njit(cache=False)
-    def error_norm(e, speed, decel):  # the numpy kernel's _error_norm, for one trajectory
+    def error_ratio(weights, rows, h, speed, decel, tol):
+        """The numpy kernel's _error_norm of h * sum_i weights[i] rows[i], over tol."""
+        e0 = e1 = e2 = e3 = e4 = e5 = 0.0
+        for st in range(weights.shape[0]):
+            wt = weights[st]
+            if wt != 0.0:
+                e0 += wt * rows[st, 0]
+                e1 += wt * rows[st, 1]
+                e2 += wt * rows[st, 2]
+                e3 += wt * rows[st, 3]
+                e4 += wt * rows[st, 4]
+                e5 += wt * rows[st, 5]
         distance = max(speed * speed / (2.0 * decel), 1.0)
         duration = max(speed / decel, 0.25)
-        return max(np.sqrt(e[4] * e[4] + e[5] * e[5]), distance * abs(e[3]),
-                   duration * np.sqrt(e[0] * e[0] + e[1] * e[1]), 0.25 * distance * abs(e[2]))
-
-    @njit(cache=False)
-    def error_ratio(weights, rows, h, speed, decel, tol, err_vec):
-        """error_norm of h * sum_i weights[i] rows[i] (an embedded estimate), over tol."""
-        for q in range(6):
-            acc = 0.0
-            for st in range(weights.shape[0]):
-                acc += weights[st] * rows[st, q]
-            err_vec[q] = h * acc
-        return error_norm(err_vec, speed, decel) / tol
+        norm = max(np.sqrt(e4 * e4 + e5 * e5), distance * abs(e3),
+                   duration * np.sqrt(e0 * e0 + e1 * e1), 0.25 * distance * abs(e2))
+        return h * norm / tol
 
     @njit(cache=False, parallel=True)
     def kernel(y0, a, b, locked, mu_lk, mu_lg, mu_lt, stiff, cs, sn, decel, static, tx, ty,
                transfer, mass, inertia, eps, rest_speed, rest_yaw, tol, max_steps, max_step, ta,
-               tc, tm, te, gamma, da, de, switch_speed, explicit_tol):
+               tc, tm, te, gamma, ea, ee, explicit_order, switch_speed, explicit_tol):
         n = y0.shape[0]
         out = np.empty((n, 8))
         tout = np.zeros(n)
         rest = np.zeros(n, dtype=np.bool_)
         eps2 = eps * eps
+        n_explicit = ea.shape[0]
         for i in prange(n):
-            row = np.empty(6, dtype=np.int64)
-            row[0] = i if mu_lk.shape[0] > 1 else 0
-            row[1] = i if mu_lg.shape[0] > 1 else 0
-            row[2] = i if mu_lt.shape[0] > 1 else 0
-            row[3] = i if stiff.shape[0] > 1 else 0
-            row[4] = i if cs.shape[0] > 1 else 0
-            row[5] = i if decel.shape[0] > 1 else 0
+            # this trajectory's wheel table: a, b, locked, mu (locked), mu_l, mu_s, 1/C,
+            # cos and sin of the steer angle, static load, load transfer dN/da_x and dN/da_y
+            row = np.empty(7, dtype=np.int64)  # per-sample inputs have n rows, shared ones 1
+            for k, arr in enumerate((mu_lk, mu_lg, mu_lt, stiff, cs, sn)):
+                row[k] = i if arr.shape[0] > 1 else 0
+            row[6] = i if decel.shape[0] > 1 else 0
+            table = np.zeros((4, 12))
+            for w in range(4):
+                table[w, 0] = a[w]
+                table[w, 1] = b[w]
+                table[w, 2] = 1.0 if locked[w] else 0.0
+                table[w, 3] = mu_lk[row[0], w]
+                table[w, 4] = mu_lg[row[1], w]
+                table[w, 5] = mu_lt[row[2], w]
+                table[w, 6] = 1.0 / stiff[row[3], w]
+                table[w, 7] = cs[row[4], w]
+                table[w, 8] = sn[row[5], w]
+                table[w, 9] = static[w]
+                if transfer:
+                    table[w, 10] = tx[w]
+                    table[w, 11] = ty[w]
+            scale = decel[row[6]]
             y = y0[i].copy()
             point = np.empty(8)
-            f = np.empty(8)
-            jm = np.empty(9)
-            load = np.empty(4)
+            f = np.empty((1, 8))
             stages = np.empty((4, 8))
-            kst = np.empty((7, 8))
-            known = 0  # f(y) already held in kst[0] (1) or kst[6] (2)
-            err_vec = np.empty(6)
+            kst = np.empty((n_explicit, 8))
+            known = 0  # f(y) already held in kst[0] (1) or in the last row of kst (2)
             previous_ratio = 1.0
             t = 0.0
             h = min(0.02, max_step)
@@ -1087,48 +1098,48 @@ def _make_numba_kernel():
             while not at_rest and steps < max_steps:
                 steps += 1
                 speed = np.sqrt(y[0] * y[0] + y[1] * y[1])
+                g0 = rest_measure(y, rest_speed, rest_yaw)
                 if speed > switch_speed:
-                    # explicit Dormand-Prince 5(4) step, advancing with the 5th-order solution
+                    # explicit embedded pair (first same as last): the last stage point is the
+                    # new solution
                     if known == 2:
-                        kst[0, :] = kst[6, :]
+                        kst[0, :] = kst[n_explicit - 1, :]
                     elif known == 0:
-                        derivs(y, row, a, b, locked, mu_lk, mu_lg, mu_lt, stiff, cs, sn, static,
-                               tx, ty, transfer, mass, inertia, eps2, False, f, jm, load)
-                        kst[0, :] = f
-                    for st in range(1, 7):
+                        store_derivative(kst, 0, y, accelerations(
+                            y[0], y[1], y[2], y[3], table, transfer, mass, inertia, eps2, False))
+                    for st in range(1, n_explicit):
                         for q in range(8):
-                            acc = y[q]
+                            acc = 0.0
                             for j in range(st):
-                                acc += h * da[st, j] * kst[j, q]
-                            point[q] = acc
-                        derivs(point, row, a, b, locked, mu_lk, mu_lg, mu_lt, stiff, cs, sn,
-                               static, tx, ty, transfer, mass, inertia, eps2, False, f, jm,
-                               load)
-                        kst[st, :] = f
-                    ratio = error_ratio(de, kst, h, speed, decel[row[5]], explicit_tol, err_vec)
-                    order = 5.0
+                                acc += ea[st, j] * kst[j, q]
+                            point[q] = y[q] + h * acc
+                        store_derivative(kst, st, point, accelerations(
+                            point[0], point[1], point[2], point[3], table, transfer, mass,
+                            inertia, eps2, False))
+                    ratio = error_ratio(ee, kst, h, speed, scale, explicit_tol)
+                    order = explicit_order
                     accept = ratio <= 1.0
                     known = 1
                     if accept:
                         known = 2
-                        g0 = rest_measure(y, rest_speed, rest_yaw)
                         for q in range(8):
-                            y[q] = point[q]  # the last stage point is the 5th-order solution
+                            y[q] = point[q]
                 else:
                     # Rosenbrock-W step (ROS34PW2) for the stiff low-speed phase
                     known = 0
-                    derivs(y, row, a, b, locked, mu_lk, mu_lg, mu_lt, stiff, cs, sn, static, tx,
-                           ty, transfer, mass, inertia, eps2, True, f, jm, load)
+                    d = accelerations(y[0], y[1], y[2], y[3], table, transfer, mass, inertia,
+                                      eps2, True)
+                    store_derivative(f, 0, y, d)
                     hg = h * gamma
-                    m0 = 1.0 - hg * jm[0]
-                    m1 = -hg * jm[1]
-                    m2 = -hg * jm[2]
-                    m3 = -hg * jm[3]
-                    m4 = 1.0 - hg * jm[4]
-                    m5 = -hg * jm[5]
-                    m6 = -hg * jm[6]
-                    m7 = -hg * jm[7]
-                    m8 = 1.0 - hg * jm[8]
+                    m0 = 1.0 - hg * d[4]
+                    m1 = -hg * d[5]
+                    m2 = -hg * d[6]
+                    m3 = -hg * d[7]
+                    m4 = 1.0 - hg * d[8]
+                    m5 = -hg * d[9]
+                    m6 = -hg * d[10]
+                    m7 = -hg * d[11]
+                    m8 = 1.0 - hg * d[12]
                     c0 = m4 * m8 - m5 * m7
                     c1 = m5 * m6 - m3 * m8
                     c2 = m3 * m7 - m4 * m6
@@ -1149,11 +1160,11 @@ def _make_numba_kernel():
                                 for j in range(st):
                                     acc += h * ta[st, j] * stages[j, q]
                                 point[q] = acc
-                            derivs(point, row, a, b, locked, mu_lk, mu_lg, mu_lt, stiff, cs,
-                                   sn, static, tx, ty, transfer, mass, inertia, eps2, False, f,
-                                   jm, load)
+                            store_derivative(f, 0, point, accelerations(
+                                point[0], point[1], point[2], point[3], table, transfer, mass,
+                                inertia, eps2, False))
                         for q in range(8):
-                            acc = f[q]
+                            acc = f[0, q]
                             for j in range(st):
                                 acc += tc[st, j] * stages[j, q]
                             point[q] = acc  # reuse as right-hand side
@@ -1165,11 +1176,10 @@ def _make_numba_kernel():
                         stages[st, 2] = gamma * (i6 * r0 + i7 * r1 + i8 * r2)
                         for q in range(3, 8):
                             stages[st, q] = gamma * point[q]
-                    ratio = error_ratio(te, stages, h, speed, decel[row[5]], tol, err_vec)
+                    ratio = error_ratio(te, stages, h, speed, scale, tol)
                     order = 3.0
                     accept = ratio <= 1.0
                     if accept:
-                        g0 = rest_measure(y, rest_speed, rest_yaw)
                         for q in range(8):
                             acc = 0.0
                             for st in range(4):
@@ -1217,8 +1227,8 @@ def _numba_runout(model, y0, rest_speed, rest_yaw_rate, tolerance, max_steps,
         np.ascontiguousarray(np.stack(y0, axis=1)), a, b, locked, *model.full, model.decel,
         model.static_load, model.transfer_x, model.transfer_y, model.load_transfer,
         model.mass, model.inertia, model.eps, rest_speed, rest_yaw_rate, tolerance,
-        int(max_steps), max_step, _TA, _TC, _TM, _TE, _GAMMA_DIAG, _DP_A, _DP_E,
-        SWITCH_SPEED, tolerance * EXPLICIT_TOLERANCE_FACTOR)
+        int(max_steps), max_step, _TA, _TC, _TM, _TE, _GAMMA_DIAG, _EXPLICIT_A, _EXPLICIT_E,
+        _EXPLICIT_ORDER, SWITCH_SPEED, tolerance * EXPLICIT_TOLERANCE_FACTOR)
     return out.T, time, rest
 
 

@@ -912,7 +912,7 @@ HAVE_NUMBA = _numba is not None
 def _make_numba_kernel():
     njit, prange = _numba.njit, _numba.prange
 
-    @njit(cache=False)
+    @njit(cache=False, inline='always')
     def tyre_forces(u, v, r, table, accel_x, accel_y, eps2, jac):
         """Body-frame (F_x, F_y, M_z), power, and if ``jac`` d(F_x, F_y, M_z)/d(u, v, r).
 
@@ -985,22 +985,20 @@ def _make_numba_kernel():
                 j8 += a * jvr - b * jur
         return fx_t, fy_t, mz_t, power, j0, j1, j2, j3, j4, j5, j6, j7, j8
 
-    @njit(cache=False)
-    def accelerations(vx, vy, r, psi, table, transfer, mass, inertia, eps2, jac):
+    @njit(cache=False, inline='always')
+    def accelerations(vx, vy, r, c, s, table, transfer, mass, inertia, eps2, jac):
         """(dV_x/dt, dV_y/dt, dr/dt), the tyre power, and if ``jac`` the global velocity
-        Jacobian (row-major, as ``_global_jacobian``); scalars in and out."""
-        c = np.cos(psi)
-        s = np.sin(psi)
+        Jacobian (row-major, as ``_global_jacobian``), at heading (cos, sin) = (c, s)."""
         u = c * vx + s * vy
         v = c * vy - s * vx
         accel_x = 0.0
         accel_y = 0.0
-        if transfer:  # quasi-static load transfer from the forces at static loads
-            f = tyre_forces(u, v, r, table, 0.0, 0.0, eps2, False)
-            accel_x = f[0] / mass
-            accel_y = f[1] / mass
-        (fx, fy, mz, power, j0, j1, j2, j3, j4, j5, j6, j7,
-         j8) = tyre_forces(u, v, r, table, accel_x, accel_y, eps2, jac)
+        # with load transfer, a second pass at the loads from the first (static) pass
+        for _ in range(2 if transfer else 1):
+            (fx, fy, mz, power, j0, j1, j2, j3, j4, j5, j6, j7,
+             j8) = tyre_forces(u, v, r, table, accel_x, accel_y, eps2, jac)
+            accel_x = fx / mass
+            accel_y = fy / mass
         ax = (c * fx - s * fy) / mass
         ay = (s * fx + c * fy) / mass
         alpha = mz / inertia
@@ -1015,7 +1013,25 @@ def _make_numba_kernel():
                 (p2 * c - p3 * s) / mass, (p2 * s + p3 * c) / mass, (s * j2 + c * j5) / mass,
                 (j6 * c - j7 * s) / inertia, (j6 * s + j7 * c) / inertia, j8 / inertia)
 
-    @njit(cache=False)
+    @njit(cache=False, inline='always')
+    def turned(c0, s0, delta):
+        """(cos, sin) of heading0 + delta from those of heading0: a stage point's heading.
+
+        Taylor series to machine precision for |delta| < 0.25 (truncation below 3e-18), the
+        library functions beyond: one pair of trigonometric calls per step, not per stage.
+        """
+        if abs(delta) < 0.25:
+            d2 = delta * delta
+            cd = 1.0 - d2 / 2.0 * (1.0 - d2 / 12.0 * (1.0 - d2 / 30.0 * (
+                1.0 - d2 / 56.0 * (1.0 - d2 / 90.0 * (1.0 - d2 / 132.0)))))
+            sd = delta * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0 * (1.0 - d2 / 42.0 * (
+                1.0 - d2 / 72.0 * (1.0 - d2 / 110.0)))))
+        else:
+            cd = np.cos(delta)
+            sd = np.sin(delta)
+        return c0 * cd - s0 * sd, s0 * cd + c0 * sd
+
+    @njit(cache=False, inline='always')
     def store_derivative(dst, k, y, d):
         """Row k of dst: the state derivative at y, from ``accelerations``' output d."""
         dst[k, 0] = d[0]
@@ -1027,12 +1043,12 @@ def _make_numba_kernel():
         dst[k, 6] = np.sqrt(y[0] * y[0] + y[1] * y[1])
         dst[k, 7] = d[3]
 
-    @njit(cache=False)
+    @njit(cache=False, inline='always')
     def rest_measure(y, rest_speed, rest_yaw):
         return max(np.sqrt(y[0] * y[0] + y[1] * y[1]) / rest_speed,
                    abs(y[2]) / rest_yaw) - 1.0
 
-    @njit(cache=False)
+    @njit(cache=False, inline='always')
     def error_ratio(weights, rows, h, speed, decel, tol):
         """The numpy kernel's _error_norm of h * sum_i weights[i] rows[i], over tol."""
         e0 = e1 = e2 = e3 = e4 = e5 = 0.0
@@ -1051,6 +1067,136 @@ def _make_numba_kernel():
                    duration * np.sqrt(e0 * e0 + e1 * e1), 0.25 * distance * abs(e2))
         return h * norm / tol
 
+    @njit(cache=False, fastmath={'contract', 'reassoc'})
+    def integrate(y, table, scale, transfer, mass, inertia, eps2, rest_speed, rest_yaw, tol,
+                  max_steps, max_step, ta, tc, tm, te, gamma, ea, ee, explicit_order,
+                  switch_speed, explicit_tol):
+        """Integrate one trajectory from state y (modified in place) to rest.
+
+        Returns (time, at_rest). ``scale`` is the deceleration scale of the error norm.
+        """
+        n_explicit = ea.shape[0]
+        point = np.empty(8)
+        f = np.empty((1, 8))
+        stages = np.empty((4, 8))
+        kst = np.empty((n_explicit, 8))
+        known = 0  # f(y) already held in kst[0] (1) or in the last row of kst (2)
+        previous_ratio = 1.0
+        t = 0.0
+        h = min(0.02, max_step)
+        at_rest = rest_measure(y, rest_speed, rest_yaw) <= 0.0
+        steps = 0
+        while not at_rest and steps < max_steps:
+            steps += 1
+            speed = np.sqrt(y[0] * y[0] + y[1] * y[1])
+            g0 = rest_measure(y, rest_speed, rest_yaw)
+            cos0 = np.cos(y[3])
+            sin0 = np.sin(y[3])
+            if speed > switch_speed:
+                # explicit embedded pair (first same as last): the last stage point is the
+                # new solution
+                if known == 2:
+                    kst[0, :] = kst[n_explicit - 1, :]
+                for st in range(1 if known else 0, n_explicit):
+                    for q in range(8):
+                        point[q] = y[q]
+                    for j in range(st):
+                        coef = h * ea[st, j]
+                        if coef != 0.0:
+                            for q in range(8):
+                                point[q] += coef * kst[j, q]
+                    c, s = turned(cos0, sin0, point[3] - y[3])
+                    store_derivative(kst, st, point, accelerations(
+                        point[0], point[1], point[2], c, s, table, transfer, mass, inertia,
+                        eps2, False))
+                ratio = error_ratio(ee, kst, h, speed, scale, explicit_tol)
+                order = explicit_order
+                accept = ratio <= 1.0
+                known = 1
+                if accept:
+                    known = 2
+                    for q in range(8):
+                        y[q] = point[q]
+            else:
+                # Rosenbrock-W step (ROS34PW2) for the stiff low-speed phase
+                known = 0
+                i0 = i1 = i2 = i3 = i4 = i5 = i6 = i7 = i8 = 0.0
+                for st in range(4):
+                    for q in range(8):
+                        acc = y[q]
+                        for j in range(st):
+                            acc += h * ta[st, j] * stages[j, q]
+                        point[q] = acc
+                    c, s = turned(cos0, sin0, point[3] - y[3])
+                    d = accelerations(point[0], point[1], point[2], c, s, table, transfer,
+                                      mass, inertia, eps2, st == 0)
+                    store_derivative(f, 0, point, d)
+                    if st == 0:  # (I - h gamma J)^-1 from the Jacobian at y
+                        hg = h * gamma
+                        m0 = 1.0 - hg * d[4]
+                        m1 = -hg * d[5]
+                        m2 = -hg * d[6]
+                        m3 = -hg * d[7]
+                        m4 = 1.0 - hg * d[8]
+                        m5 = -hg * d[9]
+                        m6 = -hg * d[10]
+                        m7 = -hg * d[11]
+                        m8 = 1.0 - hg * d[12]
+                        c0 = m4 * m8 - m5 * m7
+                        c1 = m5 * m6 - m3 * m8
+                        c2 = m3 * m7 - m4 * m6
+                        idet = 1.0 / (m0 * c0 + m1 * c1 + m2 * c2)
+                        i0 = c0 * idet
+                        i1 = (m2 * m7 - m1 * m8) * idet
+                        i2 = (m1 * m5 - m2 * m4) * idet
+                        i3 = c1 * idet
+                        i4 = (m0 * m8 - m2 * m6) * idet
+                        i5 = (m2 * m3 - m0 * m5) * idet
+                        i6 = c2 * idet
+                        i7 = (m1 * m6 - m0 * m7) * idet
+                        i8 = (m0 * m4 - m1 * m3) * idet
+                    for q in range(8):
+                        acc = f[0, q]
+                        for j in range(st):
+                            acc += tc[st, j] * stages[j, q]
+                        point[q] = acc  # reuse as right-hand side
+                    r0 = point[0]
+                    r1 = point[1]
+                    r2 = point[2]
+                    stages[st, 0] = gamma * (i0 * r0 + i1 * r1 + i2 * r2)
+                    stages[st, 1] = gamma * (i3 * r0 + i4 * r1 + i5 * r2)
+                    stages[st, 2] = gamma * (i6 * r0 + i7 * r1 + i8 * r2)
+                    for q in range(3, 8):
+                        stages[st, q] = gamma * point[q]
+                ratio = error_ratio(te, stages, h, speed, scale, tol)
+                order = 3.0
+                accept = ratio <= 1.0
+                if accept:
+                    for q in range(8):
+                        acc = 0.0
+                        for st in range(4):
+                            acc += tm[st] * stages[st, q]
+                        y[q] += h * acc
+            if accept:
+                t += h
+                g1 = rest_measure(y, rest_speed, rest_yaw)
+                if g1 <= 0.0:
+                    theta = min(max(g0 / max(g0 - g1, 1e-300), 0.0), 1.0)
+                    t += (theta - 1.0) * h
+                    at_rest = True
+            # step size: PI control after an accepted step, plain shrink after a rejection
+            if not np.isfinite(ratio):
+                factor = 0.2
+            elif accept:
+                factor = 0.9 * max(ratio, 1e-10) ** (-0.7 / order) * max(
+                    previous_ratio, 1e-4) ** (0.4 / order)
+                factor = min(max(factor, 0.2), 4.0)
+                previous_ratio = ratio
+            else:
+                factor = max(0.9 * ratio ** (-1.0 / order), 0.2)
+            h = min(h * factor, max_step)
+        return t, at_rest
+
     @njit(cache=False, parallel=True)
     def kernel(y0, a, b, locked, mu_lk, mu_lg, mu_lt, stiff, cs, sn, decel, static, tx, ty,
                transfer, mass, inertia, eps, rest_speed, rest_yaw, tol, max_steps, max_step, ta,
@@ -1060,7 +1206,6 @@ def _make_numba_kernel():
         tout = np.zeros(n)
         rest = np.zeros(n, dtype=np.bool_)
         eps2 = eps * eps
-        n_explicit = ea.shape[0]
         for i in prange(n):
             # this trajectory's wheel table: a, b, locked, mu (locked), mu_l, mu_s, 1/C,
             # cos and sin of the steer angle, static load, load transfer dN/da_x and dN/da_y
@@ -1085,124 +1230,9 @@ def _make_numba_kernel():
                     table[w, 11] = ty[w]
             scale = decel[row[6]]
             y = y0[i].copy()
-            point = np.empty(8)
-            f = np.empty((1, 8))
-            stages = np.empty((4, 8))
-            kst = np.empty((n_explicit, 8))
-            known = 0  # f(y) already held in kst[0] (1) or in the last row of kst (2)
-            previous_ratio = 1.0
-            t = 0.0
-            h = min(0.02, max_step)
-            at_rest = rest_measure(y, rest_speed, rest_yaw) <= 0.0
-            steps = 0
-            while not at_rest and steps < max_steps:
-                steps += 1
-                speed = np.sqrt(y[0] * y[0] + y[1] * y[1])
-                g0 = rest_measure(y, rest_speed, rest_yaw)
-                if speed > switch_speed:
-                    # explicit embedded pair (first same as last): the last stage point is the
-                    # new solution
-                    if known == 2:
-                        kst[0, :] = kst[n_explicit - 1, :]
-                    elif known == 0:
-                        store_derivative(kst, 0, y, accelerations(
-                            y[0], y[1], y[2], y[3], table, transfer, mass, inertia, eps2, False))
-                    for st in range(1, n_explicit):
-                        for q in range(8):
-                            acc = 0.0
-                            for j in range(st):
-                                acc += ea[st, j] * kst[j, q]
-                            point[q] = y[q] + h * acc
-                        store_derivative(kst, st, point, accelerations(
-                            point[0], point[1], point[2], point[3], table, transfer, mass,
-                            inertia, eps2, False))
-                    ratio = error_ratio(ee, kst, h, speed, scale, explicit_tol)
-                    order = explicit_order
-                    accept = ratio <= 1.0
-                    known = 1
-                    if accept:
-                        known = 2
-                        for q in range(8):
-                            y[q] = point[q]
-                else:
-                    # Rosenbrock-W step (ROS34PW2) for the stiff low-speed phase
-                    known = 0
-                    d = accelerations(y[0], y[1], y[2], y[3], table, transfer, mass, inertia,
-                                      eps2, True)
-                    store_derivative(f, 0, y, d)
-                    hg = h * gamma
-                    m0 = 1.0 - hg * d[4]
-                    m1 = -hg * d[5]
-                    m2 = -hg * d[6]
-                    m3 = -hg * d[7]
-                    m4 = 1.0 - hg * d[8]
-                    m5 = -hg * d[9]
-                    m6 = -hg * d[10]
-                    m7 = -hg * d[11]
-                    m8 = 1.0 - hg * d[12]
-                    c0 = m4 * m8 - m5 * m7
-                    c1 = m5 * m6 - m3 * m8
-                    c2 = m3 * m7 - m4 * m6
-                    idet = 1.0 / (m0 * c0 + m1 * c1 + m2 * c2)
-                    i0 = c0 * idet
-                    i1 = (m2 * m7 - m1 * m8) * idet
-                    i2 = (m1 * m5 - m2 * m4) * idet
-                    i3 = c1 * idet
-                    i4 = (m0 * m8 - m2 * m6) * idet
-                    i5 = (m2 * m3 - m0 * m5) * idet
-                    i6 = c2 * idet
-                    i7 = (m1 * m6 - m0 * m7) * idet
-                    i8 = (m0 * m4 - m1 * m3) * idet
-                    for st in range(4):
-                        if st > 0:
-                            for q in range(8):
-                                acc = y[q]
-                                for j in range(st):
-                                    acc += h * ta[st, j] * stages[j, q]
-                                point[q] = acc
-                            store_derivative(f, 0, point, accelerations(
-                                point[0], point[1], point[2], point[3], table, transfer, mass,
-                                inertia, eps2, False))
-                        for q in range(8):
-                            acc = f[0, q]
-                            for j in range(st):
-                                acc += tc[st, j] * stages[j, q]
-                            point[q] = acc  # reuse as right-hand side
-                        r0 = point[0]
-                        r1 = point[1]
-                        r2 = point[2]
-                        stages[st, 0] = gamma * (i0 * r0 + i1 * r1 + i2 * r2)
-                        stages[st, 1] = gamma * (i3 * r0 + i4 * r1 + i5 * r2)
-                        stages[st, 2] = gamma * (i6 * r0 + i7 * r1 + i8 * r2)
-                        for q in range(3, 8):
-                            stages[st, q] = gamma * point[q]
-                    ratio = error_ratio(te, stages, h, speed, scale, tol)
-                    order = 3.0
-                    accept = ratio <= 1.0
-                    if accept:
-                        for q in range(8):
-                            acc = 0.0
-                            for st in range(4):
-                                acc += tm[st] * stages[st, q]
-                            y[q] += h * acc
-                if accept:
-                    t += h
-                    g1 = rest_measure(y, rest_speed, rest_yaw)
-                    if g1 <= 0.0:
-                        theta = min(max(g0 / max(g0 - g1, 1e-300), 0.0), 1.0)
-                        t += (theta - 1.0) * h
-                        at_rest = True
-                # step size: PI control after an accepted step, plain shrink after a rejection
-                if not np.isfinite(ratio):
-                    factor = 0.2
-                elif accept:
-                    factor = 0.9 * max(ratio, 1e-10) ** (-0.7 / order) * max(
-                        previous_ratio, 1e-4) ** (0.4 / order)
-                    factor = min(max(factor, 0.2), 4.0)
-                    previous_ratio = ratio
-                else:
-                    factor = max(0.9 * ratio ** (-1.0 / order), 0.2)
-                h = min(h * factor, max_step)
+            t, at_rest = integrate(y, table, scale, transfer, mass, inertia, eps2, rest_speed,
+                                   rest_yaw, tol, max_steps, max_step, ta, tc, tm, te, gamma,
+                                   ea, ee, explicit_order, switch_speed, explicit_tol)
             for k in range(8):
                 out[i, k] = y[k]
             tout[i] = t

@@ -986,7 +986,7 @@ def _make_numba_kernel():
         return fx_t, fy_t, mz_t, power, j0, j1, j2, j3, j4, j5, j6, j7, j8
 
     @njit(cache=False, inline='always')
-    def accelerations(vx, vy, r, c, s, table, transfer, mass, inertia, eps2, jac):
+    def accelerations(vx, vy, r, c, s, table, transfer, inv_mass, inv_inertia, eps2, jac):
         """(dV_x/dt, dV_y/dt, dr/dt), the tyre power, and if ``jac`` the global velocity
         Jacobian (row-major, as ``_global_jacobian``), at heading (cos, sin) = (c, s)."""
         u = c * vx + s * vy
@@ -997,11 +997,11 @@ def _make_numba_kernel():
         for _ in range(2 if transfer else 1):
             (fx, fy, mz, power, j0, j1, j2, j3, j4, j5, j6, j7,
              j8) = tyre_forces(u, v, r, table, accel_x, accel_y, eps2, jac)
-            accel_x = fx / mass
-            accel_y = fy / mass
-        ax = (c * fx - s * fy) / mass
-        ay = (s * fx + c * fy) / mass
-        alpha = mz / inertia
+            accel_x = fx * inv_mass
+            accel_y = fy * inv_mass
+        ax = (c * fx - s * fy) * inv_mass
+        ay = (s * fx + c * fy) * inv_mass
+        alpha = mz * inv_inertia
         if not jac:
             return ax, ay, alpha, power, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
         p0 = c * j0 - s * j3
@@ -1009,9 +1009,13 @@ def _make_numba_kernel():
         p2 = s * j0 + c * j3
         p3 = s * j1 + c * j4
         return (ax, ay, alpha, power,
-                (p0 * c - p1 * s) / mass, (p0 * s + p1 * c) / mass, (c * j2 - s * j5) / mass,
-                (p2 * c - p3 * s) / mass, (p2 * s + p3 * c) / mass, (s * j2 + c * j5) / mass,
-                (j6 * c - j7 * s) / inertia, (j6 * s + j7 * c) / inertia, j8 / inertia)
+                (p0 * c - p1 * s) * inv_mass, (p0 * s + p1 * c) * inv_mass,
+                (c * j2 - s * j5) * inv_mass, (p2 * c - p3 * s) * inv_mass,
+                (p2 * s + p3 * c) * inv_mass, (s * j2 + c * j5) * inv_mass,
+                (j6 * c - j7 * s) * inv_inertia, (j6 * s + j7 * c) * inv_inertia,
+                j8 * inv_inertia)
+
+    LOG_MIN_PREVIOUS = math.log(1e-4)
 
     @njit(cache=False, inline='always')
     def turned(c0, s0, delta):
@@ -1022,10 +1026,10 @@ def _make_numba_kernel():
         """
         if abs(delta) < 0.25:
             d2 = delta * delta
-            cd = 1.0 - d2 / 2.0 * (1.0 - d2 / 12.0 * (1.0 - d2 / 30.0 * (
-                1.0 - d2 / 56.0 * (1.0 - d2 / 90.0 * (1.0 - d2 / 132.0)))))
-            sd = delta * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0 * (1.0 - d2 / 42.0 * (
-                1.0 - d2 / 72.0 * (1.0 - d2 / 110.0)))))
+            cd = 1.0 - d2 * 0.5 * (1.0 - d2 * (1 / 12) * (1.0 - d2 * (1 / 30) * (
+                1.0 - d2 * (1 / 56) * (1.0 - d2 * (1 / 90) * (1.0 - d2 * (1 / 132))))))
+            sd = delta * (1.0 - d2 * (1 / 6) * (1.0 - d2 * (1 / 20) * (1.0 - d2 * (1 / 42) * (
+                1.0 - d2 * (1 / 72) * (1.0 - d2 * (1 / 110))))))
         else:
             cd = np.cos(delta)
             sd = np.sin(delta)
@@ -1044,13 +1048,14 @@ def _make_numba_kernel():
         dst[k, 7] = d[3]
 
     @njit(cache=False, inline='always')
-    def rest_measure(y, rest_speed, rest_yaw):
-        return max(np.sqrt(y[0] * y[0] + y[1] * y[1]) / rest_speed,
-                   abs(y[2]) / rest_yaw) - 1.0
+    def rest_measure(y, inv_rest_speed, inv_rest_yaw):
+        return max(np.sqrt(y[0] * y[0] + y[1] * y[1]) * inv_rest_speed,
+                   abs(y[2]) * inv_rest_yaw) - 1.0
 
     @njit(cache=False, inline='always')
-    def error_ratio(weights, rows, h, speed, decel, tol):
-        """The numpy kernel's _error_norm of h * sum_i weights[i] rows[i], over tol."""
+    def error_ratio(weights, rows, h, speed, inv_decel, inv_tol):
+        """The numpy kernel's _error_norm of h * sum_i weights[i] rows[i], over the tolerance
+        (inv_decel, inv_tol: reciprocals of the deceleration scale and the tolerance)."""
         e0 = e1 = e2 = e3 = e4 = e5 = 0.0
         for st in range(weights.shape[0]):
             wt = weights[st]
@@ -1061,11 +1066,12 @@ def _make_numba_kernel():
                 e3 += wt * rows[st, 3]
                 e4 += wt * rows[st, 4]
                 e5 += wt * rows[st, 5]
-        distance = max(speed * speed / (2.0 * decel), 1.0)
-        duration = max(speed / decel, 0.25)
+        duration = speed * inv_decel
+        distance = max(0.5 * speed * duration, 1.0)
+        duration = max(duration, 0.25)
         norm = max(np.sqrt(e4 * e4 + e5 * e5), distance * abs(e3),
                    duration * np.sqrt(e0 * e0 + e1 * e1), 0.25 * distance * abs(e2))
-        return h * norm / tol
+        return h * norm * inv_tol
 
     @njit(cache=False, fastmath={'contract', 'reassoc'})
     def integrate(y, table, scale, transfer, mass, inertia, eps2, rest_speed, rest_yaw, tol,
@@ -1076,27 +1082,35 @@ def _make_numba_kernel():
         Returns (time, at_rest). ``scale`` is the deceleration scale of the error norm.
         """
         n_explicit = ea.shape[0]
+        inv_mass = 1.0 / mass
+        inv_inertia = 1.0 / inertia
+        inv_scale = 1.0 / scale
+        inv_tol = 1.0 / tol
+        inv_explicit_tol = 1.0 / explicit_tol
+        inv_rest_speed = 1.0 / rest_speed
+        inv_rest_yaw = 1.0 / rest_yaw
         point = np.empty(8)
         f = np.empty((1, 8))
         stages = np.empty((4, 8))
         kst = np.empty((n_explicit, 8))
         known = 0  # f(y) already held in kst[0] (1) or in the last row of kst (2)
-        previous_ratio = 1.0
+        log_previous = 0.0  # log of the previous accepted step's error ratio
         t = 0.0
         h = min(0.02, max_step)
-        at_rest = rest_measure(y, rest_speed, rest_yaw) <= 0.0
+        at_rest = rest_measure(y, inv_rest_speed, inv_rest_yaw) <= 0.0
         steps = 0
         while not at_rest and steps < max_steps:
             steps += 1
             speed = np.sqrt(y[0] * y[0] + y[1] * y[1])
-            g0 = rest_measure(y, rest_speed, rest_yaw)
+            g0 = rest_measure(y, inv_rest_speed, inv_rest_yaw)
             cos0 = np.cos(y[3])
             sin0 = np.sin(y[3])
             if speed > switch_speed:
                 # explicit embedded pair (first same as last): the last stage point is the
                 # new solution
                 if known == 2:
-                    kst[0, :] = kst[n_explicit - 1, :]
+                    for q in range(8):
+                        kst[0, q] = kst[n_explicit - 1, q]
                 for st in range(1 if known else 0, n_explicit):
                     for q in range(8):
                         point[q] = y[q]
@@ -1107,9 +1121,9 @@ def _make_numba_kernel():
                                 point[q] += coef * kst[j, q]
                     c, s = turned(cos0, sin0, point[3] - y[3])
                     store_derivative(kst, st, point, accelerations(
-                        point[0], point[1], point[2], c, s, table, transfer, mass, inertia,
-                        eps2, False))
-                ratio = error_ratio(ee, kst, h, speed, scale, explicit_tol)
+                        point[0], point[1], point[2], c, s, table, transfer, inv_mass,
+                        inv_inertia, eps2, False))
+                ratio = error_ratio(ee, kst, h, speed, inv_scale, inv_explicit_tol)
                 order = explicit_order
                 accept = ratio <= 1.0
                 known = 1
@@ -1129,7 +1143,7 @@ def _make_numba_kernel():
                         point[q] = acc
                     c, s = turned(cos0, sin0, point[3] - y[3])
                     d = accelerations(point[0], point[1], point[2], c, s, table, transfer,
-                                      mass, inertia, eps2, st == 0)
+                                      inv_mass, inv_inertia, eps2, st == 0)
                     store_derivative(f, 0, point, d)
                     if st == 0:  # (I - h gamma J)^-1 from the Jacobian at y
                         hg = h * gamma
@@ -1168,7 +1182,7 @@ def _make_numba_kernel():
                     stages[st, 2] = gamma * (i6 * r0 + i7 * r1 + i8 * r2)
                     for q in range(3, 8):
                         stages[st, q] = gamma * point[q]
-                ratio = error_ratio(te, stages, h, speed, scale, tol)
+                ratio = error_ratio(te, stages, h, speed, inv_scale, inv_tol)
                 order = 3.0
                 accept = ratio <= 1.0
                 if accept:
@@ -1179,7 +1193,7 @@ def _make_numba_kernel():
                         y[q] += h * acc
             if accept:
                 t += h
-                g1 = rest_measure(y, rest_speed, rest_yaw)
+                g1 = rest_measure(y, inv_rest_speed, inv_rest_yaw)
                 if g1 <= 0.0:
                     theta = min(max(g0 / max(g0 - g1, 1e-300), 0.0), 1.0)
                     t += (theta - 1.0) * h
@@ -1188,10 +1202,10 @@ def _make_numba_kernel():
             if not np.isfinite(ratio):
                 factor = 0.2
             elif accept:
-                factor = 0.9 * max(ratio, 1e-10) ** (-0.7 / order) * max(
-                    previous_ratio, 1e-4) ** (0.4 / order)
+                log_ratio = np.log(max(ratio, 1e-10))
+                factor = 0.9 * np.exp((-0.7 * log_ratio + 0.4 * log_previous) / order)
                 factor = min(max(factor, 0.2), 4.0)
-                previous_ratio = ratio
+                log_previous = max(log_ratio, LOG_MIN_PREVIOUS)
             else:
                 factor = max(0.9 * ratio ** (-1.0 / order), 0.2)
             h = min(h * factor, max_step)

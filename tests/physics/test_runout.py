@@ -333,6 +333,20 @@ def test_deceleration_scale_of_the_error_norm():
     assert runout._prepare(SEDAN, per_sample, 2)[0].decel == pytest.approx([0.5 * g, 0.8 * g])
 
 
+@settings(max_examples=300, deadline=None)
+@given(heading=st.floats(-10.0, 10.0), delta=st.floats(-3.0, 3.0))
+def test_stage_heading_turn_matches_the_trigonometric_functions(heading, delta):
+    # the compiled kernel's stage headings: series below |delta| = 0.25, library beyond
+    # (2e-15: the rounding of heading + delta in the comparison itself, up to 9e-16)
+    c, s = runout._turned(math.cos(heading), math.sin(heading), delta)
+    assert c == pytest.approx(math.cos(heading + delta), abs=2e-15)
+    assert s == pytest.approx(math.sin(heading + delta), abs=2e-15)
+    for edge in (0.25 - 1e-12, -0.25 + 1e-12):  # largest arguments of the series
+        c, s = runout._turned(1.0, 0.0, edge)
+        assert (c, s) == (pytest.approx(math.cos(edge), abs=2e-16),
+                          pytest.approx(math.sin(edge), abs=2e-16))
+
+
 def test_step_budget_marks_unfinished_trajectories():
     pose, vel, yaw = batch(4, seed=11)
     res = simulate_runout(SEDAN, pose, vel, yaw, LOCKED, max_steps=5)

@@ -909,6 +909,25 @@ except ImportError:  # pragma: no cover
 HAVE_NUMBA = _numba is not None
 
 
+def _turned(cos0, sin0, delta):
+    """(cos, sin) of heading0 + delta from (cos0, sin0) of heading0: a stage point's heading.
+
+    A Taylor series to machine precision for |delta| < 0.25 (truncation below 3e-18), the
+    library functions beyond, so the compiled kernel makes one pair of trigonometric calls per
+    step rather than one per stage. Pure; compiled into the kernel.
+    """
+    if abs(delta) < 0.25:
+        d2 = delta * delta
+        cd = 1.0 - d2 * 0.5 * (1.0 - d2 * (1 / 12) * (1.0 - d2 * (1 / 30) * (
+            1.0 - d2 * (1 / 56) * (1.0 - d2 * (1 / 90) * (1.0 - d2 * (1 / 132))))))
+        sd = delta * (1.0 - d2 * (1 / 6) * (1.0 - d2 * (1 / 20) * (1.0 - d2 * (1 / 42) * (
+            1.0 - d2 * (1 / 72) * (1.0 - d2 * (1 / 110))))))
+    else:
+        cd = math.cos(delta)
+        sd = math.sin(delta)
+    return cos0 * cd - sin0 * sd, sin0 * cd + cos0 * sd
+
+
 def _make_numba_kernel():
     njit, prange = _numba.njit, _numba.prange
 
@@ -1017,23 +1036,7 @@ def _make_numba_kernel():
 
     LOG_MIN_PREVIOUS = math.log(1e-4)
 
-    @njit(cache=False, inline='always')
-    def turned(c0, s0, delta):
-        """(cos, sin) of heading0 + delta from those of heading0: a stage point's heading.
-
-        Taylor series to machine precision for |delta| < 0.25 (truncation below 3e-18), the
-        library functions beyond: one pair of trigonometric calls per step, not per stage.
-        """
-        if abs(delta) < 0.25:
-            d2 = delta * delta
-            cd = 1.0 - d2 * 0.5 * (1.0 - d2 * (1 / 12) * (1.0 - d2 * (1 / 30) * (
-                1.0 - d2 * (1 / 56) * (1.0 - d2 * (1 / 90) * (1.0 - d2 * (1 / 132))))))
-            sd = delta * (1.0 - d2 * (1 / 6) * (1.0 - d2 * (1 / 20) * (1.0 - d2 * (1 / 42) * (
-                1.0 - d2 * (1 / 72) * (1.0 - d2 * (1 / 110))))))
-        else:
-            cd = np.cos(delta)
-            sd = np.sin(delta)
-        return c0 * cd - s0 * sd, s0 * cd + c0 * sd
+    turned = njit(cache=False, inline='always')(_turned)
 
     @njit(cache=False, inline='always')
     def store_derivative(dst, k, y, d):

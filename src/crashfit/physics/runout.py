@@ -481,7 +481,7 @@ _DP_A[6, :6] = [35 / 384, 0.0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84]
 _DP_B_EMBEDDED = np.array([5179 / 57600, 0.0, 7571 / 16695, 393 / 640, -92097 / 339200,
                            187 / 2100, 1 / 40])
 _DP_E = np.append(_DP_A[6, :6], 0.0) - _DP_B_EMBEDDED  # error estimate h sum_i E_i k_i
-_EXPLICIT_A, _EXPLICIT_E, _EXPLICIT_ORDER = _DP_A, _DP_E, 5.0
+_DP_ORDER = 5.0
 _N_STATE = 8
 
 
@@ -897,9 +897,11 @@ def simulate_runout_reference(vehicle, start_pose, start_velocity, start_yaw_rat
 
 
 # --------------------------------------------------------------------------------------------
-# Compiled batch kernel (numba, optional). Same scheme, step control and rest rule as the numpy
-# kernel, one trajectory per loop iteration, parallel over trajectories. Compiled on first use
-# (no on-disk cache). Without numba the numpy kernel runs.
+# Compiled batch kernel (numba, optional): the Rosenbrock scheme below SWITCH_SPEED and the
+# Dormand-Prince pair above it, the numpy kernel's error norm and rest rule; one serial
+# integrator per trajectory, parallel over trajectories, with the force law inlined into it as
+# scalar functions of one wheel table. Compiled on first use (no on-disk cache). Without numba
+# the numpy kernel runs.
 
 try:  # pragma: no cover - exercised in both configurations by the tests
     import numba as _numba
@@ -1274,8 +1276,8 @@ def _numba_runout(model, y0, rest_speed, rest_yaw_rate, tolerance, max_steps,
         np.ascontiguousarray(np.stack(y0, axis=1)), a, b, locked, *model.full, model.decel,
         model.static_load, model.transfer_x, model.transfer_y, model.load_transfer,
         model.mass, model.inertia, model.eps, rest_speed, rest_yaw_rate, tolerance,
-        int(max_steps), max_step, _TA, _TC, _TM, _TE, _GAMMA_DIAG, _EXPLICIT_A, _EXPLICIT_E,
-        _EXPLICIT_ORDER, SWITCH_SPEED, tolerance * EXPLICIT_TOLERANCE_FACTOR)
+        int(max_steps), max_step, _TA, _TC, _TM, _TE, _GAMMA_DIAG, _DP_A, _DP_E, _DP_ORDER,
+        SWITCH_SPEED, tolerance * EXPLICIT_TOLERANCE_FACTOR)
     return out.T, time, rest
 
 

@@ -527,3 +527,29 @@ def test_compiled_kernel_matches_numpy_kernel():
         assert d_pos.max() < 0.01 and np.degrees(d_head.max()) < 0.1
         assert np.allclose(a.energy_dissipated, b.energy_dissipated, rtol=1e-3)
         assert np.array_equal(a.reached_rest, b.reached_rest)
+
+
+def test_compiled_right_hand_side_and_jacobian_match_the_numpy_ones():
+    # the compiled force law, accelerations and velocity Jacobian, point by point: a wrong
+    # Jacobian would only slow the Rosenbrock phase, so the run-out comparisons cannot catch it
+    pytest.importorskip("numba")
+    compiled = runout._compiled_kernel()
+    rng = np.random.default_rng(5)
+    for conditions in (LOCKED, ONE_LOCKED, MIXED):
+        model, sample = runout._prepare(SEDAN, conditions, 1)
+        table = compiled.wheel_table(0, *runout._wheel_table_inputs(model))
+        for _ in range(60):
+            speed = 10.0 ** rng.uniform(-2.0, 1.4)  # 0.01 to 25 m/s: near-zero slip included
+            direction, heading = rng.uniform(-math.pi, math.pi, 2)
+            vx, vy = speed * math.cos(direction), speed * math.sin(direction)
+            r = rng.choice([0.0, rng.uniform(-6.0, 6.0)])
+            state = [np.array([value]) for value in (vx, vy, r, heading, 0.0, 0.0, 0.0, 0.0)]
+            deriv, jac = runout._derivatives(state, model, sample, jac=True)
+            expected = np.array([deriv[0][0], deriv[1][0], deriv[2][0], deriv[7][0],
+                                 *(j[0] for j in jac)])
+            got = np.array(compiled.accelerations(
+                vx, vy, r, math.cos(heading), math.sin(heading), table, model.load_transfer,
+                1.0 / model.mass, 1.0 / model.inertia, model.eps**2, True))
+            assert np.allclose(got[:4], expected[:4], rtol=1e-10, atol=1e-9)
+            assert np.allclose(got[4:], expected[4:], rtol=1e-9,
+                               atol=1e-12 * np.abs(expected[4:]).max())

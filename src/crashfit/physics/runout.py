@@ -1216,6 +1216,29 @@ def _make_numba_kernel():
             h = min(h * factor, max_step)
         return t, at_rest
 
+    @njit(cache=False)
+    def wheel_table(i, a, b, locked, mu_lk, mu_lg, mu_lt, stiff, cs, sn, static, tx, ty,
+                    transfer):
+        """Trajectory i's wheel table, a row per wheel: a, b, locked, mu (locked), mu_l, mu_s,
+        1/C, cos and sin of the steer angle, static load, load transfer dN/da_x and dN/da_y.
+        Per-sample inputs have a row per trajectory, shared ones a single row."""
+        table = np.zeros((4, 12))
+        for w in range(4):
+            table[w, 0] = a[w]
+            table[w, 1] = b[w]
+            table[w, 2] = 1.0 if locked[w] else 0.0
+            table[w, 3] = mu_lk[i if mu_lk.shape[0] > 1 else 0, w]
+            table[w, 4] = mu_lg[i if mu_lg.shape[0] > 1 else 0, w]
+            table[w, 5] = mu_lt[i if mu_lt.shape[0] > 1 else 0, w]
+            table[w, 6] = 1.0 / stiff[i if stiff.shape[0] > 1 else 0, w]
+            table[w, 7] = cs[i if cs.shape[0] > 1 else 0, w]
+            table[w, 8] = sn[i if sn.shape[0] > 1 else 0, w]
+            table[w, 9] = static[w]
+            if transfer:
+                table[w, 10] = tx[w]
+                table[w, 11] = ty[w]
+        return table
+
     @njit(cache=False, parallel=True)
     def kernel(y0, a, b, locked, mu_lk, mu_lg, mu_lt, stiff, cs, sn, decel, static, tx, ty,
                transfer, mass, inertia, eps, rest_speed, rest_yaw, tol, max_steps, max_step, ta,
@@ -1226,28 +1249,10 @@ def _make_numba_kernel():
         rest = np.zeros(n, dtype=np.bool_)
         eps2 = eps * eps
         for i in prange(n):
-            # this trajectory's wheel table: a, b, locked, mu (locked), mu_l, mu_s, 1/C,
-            # cos and sin of the steer angle, static load, load transfer dN/da_x and dN/da_y
-            row = np.empty(7, dtype=np.int64)  # per-sample inputs have n rows, shared ones 1
-            for k, arr in enumerate((mu_lk, mu_lg, mu_lt, stiff, cs, sn)):
-                row[k] = i if arr.shape[0] > 1 else 0
-            row[6] = i if decel.shape[0] > 1 else 0
-            table = np.zeros((4, 12))
-            for w in range(4):
-                table[w, 0] = a[w]
-                table[w, 1] = b[w]
-                table[w, 2] = 1.0 if locked[w] else 0.0
-                table[w, 3] = mu_lk[row[0], w]
-                table[w, 4] = mu_lg[row[1], w]
-                table[w, 5] = mu_lt[row[2], w]
-                table[w, 6] = 1.0 / stiff[row[3], w]
-                table[w, 7] = cs[row[4], w]
-                table[w, 8] = sn[row[5], w]
-                table[w, 9] = static[w]
-                if transfer:
-                    table[w, 10] = tx[w]
-                    table[w, 11] = ty[w]
-            scale = decel[row[6]]
+            row = np.int64(i)
+            table = wheel_table(row, a, b, locked, mu_lk, mu_lg, mu_lt, stiff, cs, sn, static,
+                                tx, ty, transfer)
+            scale = decel[row if decel.shape[0] > 1 else 0]
             y = y0[i].copy()
             t, at_rest = integrate(y, table, scale, transfer, mass, inertia, eps2, rest_speed,
                                    rest_yaw, tol, max_steps, max_step, ta, tc, tm, te, gamma,
@@ -1258,23 +1263,39 @@ def _make_numba_kernel():
             rest[i] = at_rest
         return out, tout, rest
 
-    return kernel
+    return _CompiledKernel(run=kernel, wheel_table=wheel_table, accelerations=accelerations)
+
+
+class _CompiledKernel(NamedTuple):
+    run: object  # the batch kernel
+    wheel_table: object  # (i, *_wheel_table_inputs(model)) -> (4, 12) table, for tests
+    accelerations: object  # the compiled right-hand side, for tests
 
 
 _NUMBA_KERNEL = None
 
 
-def _numba_runout(model, y0, rest_speed, rest_yaw_rate, tolerance, max_steps,
-                  max_step):
+def _compiled_kernel() -> _CompiledKernel:
     global _NUMBA_KERNEL
     if _NUMBA_KERNEL is None:
         _NUMBA_KERNEL = _make_numba_kernel()
-    a, b = model.a_full, model.b_full
+    return _NUMBA_KERNEL
+
+
+def _wheel_table_inputs(model):
+    """The compiled kernel's per-wheel inputs, as its ``wheel_table`` takes them after i."""
     locked = np.zeros(4, dtype=np.bool_)
     locked[model.locked] = True
-    out, time, rest = _NUMBA_KERNEL(
-        np.ascontiguousarray(np.stack(y0, axis=1)), a, b, locked, *model.full, model.decel,
-        model.static_load, model.transfer_x, model.transfer_y, model.load_transfer,
+    return (model.a_full, model.b_full, locked, *model.full, model.static_load,
+            model.transfer_x, model.transfer_y, model.load_transfer)
+
+
+def _numba_runout(model, y0, rest_speed, rest_yaw_rate, tolerance, max_steps,
+                  max_step):
+    a, b, locked, *full, static, tx, ty, transfer = _wheel_table_inputs(model)
+    out, time, rest = _compiled_kernel().run(
+        np.ascontiguousarray(np.stack(y0, axis=1)), a, b, locked, *full, model.decel,
+        static, tx, ty, transfer,
         model.mass, model.inertia, model.eps, rest_speed, rest_yaw_rate, tolerance,
         int(max_steps), max_step, _TA, _TC, _TM, _TE, _GAMMA_DIAG, _DP_A, _DP_E, _DP_ORDER,
         SWITCH_SPEED, tolerance * EXPLICIT_TOLERANCE_FACTOR)

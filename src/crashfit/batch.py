@@ -159,13 +159,15 @@ def _write_files(folder: Path, files: dict[str, bytes]) -> None:
 
 def run_batch(paths: Sequence[str], output: str | os.PathLike, options: BatchOptions, *,
               scheduler: str | None = None, workers: int | None = None,
-              progress=sys.stderr, connect_timeout: float = 20.0) -> list[dict]:
+              progress=None, connect_timeout: float = 20.0) -> list[dict]:
     """Fit every case on a Dask cluster; writes DIR/<case>/... and DIR/batch.{csv,json}.
 
     ``scheduler`` is the address of an existing cluster; without it a LocalCluster of
-    ``workers`` single-threaded processes is started and closed again. Returns the rows in
-    the order of ``paths``.
+    ``workers`` single-threaded processes is started and closed again. Progress lines go to
+    ``progress`` (default: the current ``sys.stderr``). Returns the rows in the order of
+    ``paths``.
     """
+    progress = sys.stderr if progress is None else progress
     from distributed import Client, LocalCluster, as_completed
 
     output = Path(output)

@@ -62,7 +62,9 @@ def write_report(result, output: Path) -> Path | None:
     return render(result, output / "report.html")
 
 
-def print_summary(result, stream=sys.stdout) -> None:
+def print_summary(result, stream=None) -> None:
+    """The headline table to ``stream`` (default: the current ``sys.stdout``)."""
+    stream = sys.stdout if stream is None else stream
     summary = result.summary()
     labels = result.attrs.get("labels", {})
     rows = []

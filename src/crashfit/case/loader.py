@@ -262,10 +262,12 @@ def _vehicle(table: s.VehicleTable, index: int, assumptions: list[str]):
         slope, intercept = vehicle_module.YAW_INERTIA_REGRESSION[table.body_type]
         value = float(vehicle_module.estimate_yaw_inertia(_nominal(mass), table.body_type))
         yaw_inertia = Prior("lognormal", (value, YAW_INERTIA_SD_LOG))
+        mean_error, max_error = vehicle_module.YAW_INERTIA_ESTIMATE_ERROR
         source = (f"estimated as {slope} m {intercept:+} kg m^2, the NHTSA-database regression "
                   f"for a {table.body_type.replace('_', ' ')} "
                   f"(crashfit.physics.vehicle.estimate_yaw_inertia; error of the car line on "
-                  f"the RICSAC vehicles of Neades 2011 App. D: mean |error| 4 %, max 16 %)")
+                  f"the RICSAC vehicles of Neades 2011 App. D: mean |error| "
+                  f"{mean_error:.0%}, max {max_error:.0%})")
         assumptions.append(
             f"{base}.yaw_inertia: not given; estimated {value:.5g} kg m^2 from the mass by the "
             f"{table.body_type.replace('_', ' ')} regression on NHTSA's measured inertias, and "

@@ -392,15 +392,18 @@ def test_deceleration_scale_of_the_error_norm():
 
 
 @settings(max_examples=300, deadline=None)
-@given(heading=st.floats(-10.0, 10.0), delta=st.floats(-3.0, 3.0))
-def test_stage_heading_turn_matches_the_trigonometric_functions(heading, delta):
-    # the compiled kernel's stage headings: series below |delta| = 0.25, library beyond
-    # (2e-15: the rounding of heading + delta in the comparison itself, up to 9e-16)
-    c, s = runout._turned(math.cos(heading), math.sin(heading), delta)
+@given(heading=st.floats(-10.0, 10.0),
+       delta=st.floats(-runout.SERIES_TURN_LIMIT, runout.SERIES_TURN_LIMIT,
+                       exclude_min=True, exclude_max=True))
+def test_stage_heading_series_matches_the_trigonometric_functions(heading, delta):
+    # the compiled kernel's stage headings below SERIES_TURN_LIMIT (2e-15: the rounding of
+    # heading + delta in the comparison itself, up to 9e-16); the library functions beyond it
+    # are checked with the compiled right-hand side
+    c, s = runout._turn_by_series(math.cos(heading), math.sin(heading), delta)
     assert c == pytest.approx(math.cos(heading + delta), abs=2e-15)
     assert s == pytest.approx(math.sin(heading + delta), abs=2e-15)
     for edge in (0.25 - 1e-12, -0.25 + 1e-12):  # largest arguments of the series
-        c, s = runout._turned(1.0, 0.0, edge)
+        c, s = runout._turn_by_series(1.0, 0.0, edge)
         assert (c, s) == (pytest.approx(math.cos(edge), abs=2e-16),
                           pytest.approx(math.sin(edge), abs=2e-16))
 
@@ -588,30 +591,31 @@ def test_compiled_kernel_matches_numpy_kernel():
 
 
 def test_compiled_right_hand_side_and_jacobian_match_the_numpy_ones():
-    # the compiled force law, accelerations and velocity Jacobian, point by point: a wrong
-    # Jacobian would only slow the Rosenbrock phase, so the run-out comparisons cannot catch it
+    # the compiled force law, state derivative and velocity Jacobian, lane by lane, at stage
+    # points turned from the step's heading by series and (|turn| >= 0.25) by the library
+    # functions: a wrong Jacobian would only slow the Rosenbrock phase, so the run-out
+    # comparisons cannot catch it
     pytest.importorskip("numba")
     rng = np.random.default_rng(5)
+    lanes = runout.LANES
     for conditions in (LOCKED, ONE_LOCKED, MIXED):
         compiled = runout._compiled_kernel(conditions.load_transfer)
         model, sample = runout._prepare(SEDAN, conditions, 1)
-        table = compiled.wheel_table(0, *runout._wheel_table_inputs(model))
-        for _ in range(60):
-            speed = 10.0 ** rng.uniform(-2.0, 1.4)  # 0.01 to 25 m/s: near-zero slip included
-            direction, heading = rng.uniform(-math.pi, math.pi, 2)
-            vx, vy = speed * math.cos(direction), speed * math.sin(direction)
-            r = rng.choice([0.0, rng.uniform(-6.0, 6.0)])
-            state = [np.array([value]) for value in (vx, vy, r, heading, 0.0, 0.0, 0.0, 0.0)]
+        wheels = runout._wheel_inputs(model)
+        for _ in range(4):
+            speed = 10.0 ** rng.uniform(-2.0, 1.4, lanes)  # 0.01-25 m/s: near-zero slip too
+            direction, start = rng.uniform(-math.pi, math.pi, (2, lanes))
+            turn = rng.uniform(-0.6, 0.6, lanes)
+            r = np.where(rng.random(lanes) < 0.2, 0.0, rng.uniform(-6.0, 6.0, lanes))
+            state = [speed * np.cos(direction), speed * np.sin(direction), r, start + turn,
+                     rng.normal(size=lanes), rng.normal(size=lanes), np.zeros(lanes),
+                     np.zeros(lanes)]
             deriv, jac = runout._derivatives(state, model, sample, jac=True)
-            expected = np.array([deriv[0][0], deriv[1][0], deriv[2][0], deriv[7][0],
-                                 *(j[0] for j in jac)])
-            got = np.array(compiled.accelerations(
-                vx, vy, r, math.cos(heading), math.sin(heading), table, 1.0 / model.mass,
-                1.0 / model.inertia, model.eps**2, True))
-            assert np.allclose(got[:4], expected[:4], rtol=1e-10, atol=1e-9)
-            assert np.allclose(got[4:], expected[4:], rtol=1e-9,
-                               atol=1e-12 * np.abs(expected[4:]).max())
-            got = compiled.accelerations(vx, vy, r, math.cos(heading), math.sin(heading),
-                                         table, 1.0 / model.mass, 1.0 / model.inertia,
-                                         model.eps**2, False)  # the explicit stages' path
-            assert np.allclose(got[:4], expected[:4], rtol=1e-10, atol=1e-9)
+            expected, expected_jac = np.array(deriv), np.array(jac)
+            point = np.ascontiguousarray(np.array(state))
+            for with_jacobian in (False, True):  # the explicit and the Rosenbrock stages' path
+                got, got_jac = compiled.derivative_at(point, start, 0, wheels, model.mass,
+                                                      model.inertia, model.eps, with_jacobian)
+                assert np.allclose(got, expected, rtol=1e-10, atol=1e-9)
+            assert np.allclose(got_jac, expected_jac, rtol=1e-9,
+                               atol=1e-12 * np.abs(expected_jac).max())

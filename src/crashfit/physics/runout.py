@@ -936,10 +936,11 @@ def simulate_runout_reference(vehicle, start_pose, start_velocity, start_yaw_rat
 
 # --------------------------------------------------------------------------------------------
 # Compiled batch kernel (numba, optional): the Rosenbrock scheme below SWITCH_SPEED and the
-# Dormand-Prince pair above it, the numpy kernel's error norm and rest rule; one serial
-# integrator per trajectory, parallel over trajectories, with the force law inlined into it as
-# scalar functions of one wheel table. Compiled on first use (no on-disk cache). Without numba
-# the numpy kernel runs.
+# Dormand-Prince pair above it, the numpy kernel's error norm and rest rule. Trajectories run
+# in lock step, LANES at a time, each lane with its own step size: every loop of the force law
+# and the step runs over the lanes, so it compiles to SIMD code. A lane whose trajectory ends
+# takes the next one. Compiled on first use (no on-disk cache). Without numba the numpy kernel
+# runs.
 
 try:  # pragma: no cover - exercised in both configurations by the tests
     import numba as _numba
@@ -948,415 +949,547 @@ except ImportError:  # pragma: no cover
 
 HAVE_NUMBA = _numba is not None
 
+#: Trajectories integrated in lock step by one thread of the compiled kernel.
+LANES = 16
 
-def _turned(cos0, sin0, delta):
-    """(cos, sin) of heading0 + delta from (cos0, sin0) of heading0: a stage point's heading.
+#: Rows of the compiled kernel's wheel table (row, wheel, lane).
+_ROW_A, _ROW_B, _ROW_MU, _ROW_MU_LONG, _ROW_MU_LAT, _ROW_KAPPA2, _ROW_COS, _ROW_SIN = range(8)
+_ROW_STATIC, _ROW_TX, _ROW_TY, _ROW_LAMBDA2 = range(8, 12)
+_TABLE_ROWS = 12
 
-    A Taylor series to machine precision for |delta| < 0.25 (truncation below 3e-18), the
-    library functions beyond, so the compiled kernel makes one pair of trigonometric calls per
-    step rather than one per stage. Pure; compiled into the kernel.
-    """
-    if abs(delta) < 0.25:
-        d2 = delta * delta
-        cd = 1.0 - d2 * 0.5 * (1.0 - d2 * (1 / 12) * (1.0 - d2 * (1 / 30) * (
-            1.0 - d2 * (1 / 56) * (1.0 - d2 * (1 / 90) * (1.0 - d2 * (1 / 132))))))
-        sd = delta * (1.0 - d2 * (1 / 6) * (1.0 - d2 * (1 / 20) * (1.0 - d2 * (1 / 42) * (
-            1.0 - d2 * (1 / 72) * (1.0 - d2 * (1 / 110))))))
-    else:
-        cd = math.cos(delta)
-        sd = math.sin(delta)
+
+def _turn_by_series(cos0, sin0, delta):
+    """(cos, sin) of heading0 + delta from (cos0, sin0) of heading0, by Taylor series: to
+    machine precision for |delta| < 0.25 (truncation below 3e-18). Pure; compiled into the
+    kernel, which turns the heading of a step's start to each stage point with it, so it makes
+    one pair of trigonometric calls per step rather than one per stage."""
+    d2 = delta * delta
+    cd = 1.0 - d2 * 0.5 * (1.0 - d2 * (1 / 12) * (1.0 - d2 * (1 / 30) * (
+        1.0 - d2 * (1 / 56) * (1.0 - d2 * (1 / 90) * (1.0 - d2 * (1 / 132))))))
+    sd = delta * (1.0 - d2 * (1 / 6) * (1.0 - d2 * (1 / 20) * (1.0 - d2 * (1 / 42) * (
+        1.0 - d2 * (1 / 72) * (1.0 - d2 * (1 / 110))))))
     return cos0 * cd - sin0 * sd, sin0 * cd + cos0 * sd
+
+
+#: Largest heading change a stage point takes by series; beyond it, the library functions.
+SERIES_TURN_LIMIT = 0.25
 
 
 def _make_numba_kernel(transfer: bool):
     """The compiled kernel, specialised on load transfer (a compile-time constant)."""
     njit, prange = _numba.njit, _numba.prange
+    # error_model="numpy": IEEE division without a zero check, which would stop the lane loops
+    # from vectorising; FMA contraction is the only fast-math assumption
+    opts = dict(cache=False, error_model="numpy", fastmath={"contract"})
+    inline = dict(opts, inline="always")
+    turn_by_series = njit(**inline)(_turn_by_series)
+    dp_a, dp_e, ros_a, ros_c, ros_m, ros_e = _DP_A, _DP_E, _TA, _TC, _TM, _TE
+    gamma = _GAMMA_DIAG
+    log_min_previous = math.log(1e-4)
 
-    @njit(cache=False, inline='always')
-    def unit_wheel_force(u, v, r, table, w, eps2, jac):
-        """Wheel w's body-frame force (g_x, g_y) and power per newton of load, and if ``jac``
-        d(g_x, g_y)/d(w_x, w_y) for the contact slip velocity w."""
-        wx = u - r * table[w, 1]
-        wy = v + r * table[w, 0]
-        jxx = jxy = jyx = jyy = 0.0
-        if table[w, 2] > 0.0:  # locked
-            d2 = wx * wx + wy * wy + eps2
-            gain = table[w, 3] / np.sqrt(d2)
-            gx = -gain * wx
-            gy = -gain * wy
-            power = gain * (d2 - eps2)
-            if jac:
-                q = gain / d2
-                jxx = q * wx * wx - gain
-                jxy = q * wx * wy
-                jyx = jxy
-                jyy = q * wy * wy - gain
+    @njit(**inline)
+    def unit_forces(u, v, r, table, w, locked_w, eps2, g, jac):
+        """Wheel w's force per newton of load (g[0:2, w]) and power (g[2, w]) in every lane,
+        and with ``jac`` d(g_x, g_y)/d(w_x, w_y) (g[3:7, w]), w the contact slip velocity."""
+        if locked_w:
+            for lane in range(LANES):
+                wx = u[lane] - r[lane] * table[_ROW_B, w, lane]
+                wy = v[lane] + r[lane] * table[_ROW_A, w, lane]
+                d2 = wx * wx + wy * wy + eps2
+                gain = table[_ROW_MU, w, lane] / np.sqrt(d2)
+                g[0, w, lane] = -gain * wx
+                g[1, w, lane] = -gain * wy
+                g[2, w, lane] = gain * (d2 - eps2)
+                if jac:
+                    q = gain / d2
+                    g[3, w, lane] = q * wx * wx - gain
+                    g[4, w, lane] = q * wx * wy
+                    g[5, w, lane] = q * wx * wy
+                    g[6, w, lane] = q * wy * wy - gain
         else:  # rolling or braked, in the wheel frame
-            c = table[w, 7]
-            s = table[w, 8]
-            vl = c * wx + s * wy
-            vs = c * wy - s * wx
-            vl2 = vl * vl
-            vs2 = vs * vs
-            dl2 = vl2 + table[w, 12] * vs2 + eps2
-            gl = table[w, 4] / np.sqrt(dl2)
-            ds2 = vs2 + table[w, 6] * vl2 + eps2
-            gs = table[w, 5] / np.sqrt(ds2)
-            fl = -gl * vl
-            fs = -gs * vs
-            power = gl * vl2 + gs * vs2
-            gx = c * fl - s * fs
-            gy = s * fl + c * fs
-            if jac:
-                jll = -gl * (table[w, 12] * vs2 + eps2) / dl2
-                jls = gl * vl * table[w, 12] * vs / dl2
-                jss = -gs * (table[w, 6] * vl2 + eps2) / ds2
-                jsl = gs * vs * table[w, 6] * vl / ds2
-                jxx = c * c * jll - c * s * (jsl + jls) + s * s * jss
-                jxy = c * s * (jll - jss) + c * c * jls - s * s * jsl
-                jyx = c * s * (jll - jss) + c * c * jsl - s * s * jls
-                jyy = s * s * jll + c * s * (jsl + jls) + c * c * jss
-        return gx, gy, power, jxx, jxy, jyx, jyy
+            for lane in range(LANES):
+                wx = u[lane] - r[lane] * table[_ROW_B, w, lane]
+                wy = v[lane] + r[lane] * table[_ROW_A, w, lane]
+                c = table[_ROW_COS, w, lane]
+                s = table[_ROW_SIN, w, lane]
+                lam2 = table[_ROW_LAMBDA2, w, lane]
+                kappa2 = table[_ROW_KAPPA2, w, lane]
+                vl = c * wx + s * wy
+                vs = c * wy - s * wx
+                vl2 = vl * vl
+                vs2 = vs * vs
+                dl2 = vl2 + lam2 * vs2 + eps2
+                ds2 = vs2 + kappa2 * vl2 + eps2
+                gl = table[_ROW_MU_LONG, w, lane] / np.sqrt(dl2)
+                gs = table[_ROW_MU_LAT, w, lane] / np.sqrt(ds2)
+                fl = -gl * vl
+                fs = -gs * vs
+                g[0, w, lane] = c * fl - s * fs
+                g[1, w, lane] = s * fl + c * fs
+                g[2, w, lane] = gl * vl2 + gs * vs2
+                if jac:
+                    jll = -gl * (lam2 * vs2 + eps2) / dl2
+                    jls = gl * vl * lam2 * vs / dl2
+                    jss = -gs * (kappa2 * vl2 + eps2) / ds2
+                    jsl = gs * vs * kappa2 * vl / ds2
+                    g[3, w, lane] = c * c * jll - c * s * (jsl + jls) + s * s * jss
+                    g[4, w, lane] = c * s * (jll - jss) + c * c * jls - s * s * jsl
+                    g[5, w, lane] = c * s * (jll - jss) + c * c * jsl - s * s * jls
+                    g[6, w, lane] = s * s * jll + c * s * (jsl + jls) + c * c * jss
 
-    @njit(cache=False, inline='always')
-    def tyre_forces(u, v, r, table, accel_x, accel_y, eps2, jac):
-        """Body-frame (F_x, F_y, M_z), power, and if ``jac`` d(F_x, F_y, M_z)/d(u, v, r).
-
-        ``table`` is one trajectory's wheel table (built in ``kernel``); wheel loads are
-        N = N_static + t_x a_x + t_y a_y with (a_x, a_y) the body acceleration.
-        """
-        fx_t = 0.0
-        fy_t = 0.0
-        mz_t = 0.0
-        power = 0.0
-        j0 = j1 = j2 = j3 = j4 = j5 = j6 = j7 = j8 = 0.0
+    @njit(**inline)
+    def derivative(point, cs, table, locked, eps2, mass, inertia, jac, k, jmat, work, g):
+        """The state derivative (8, lanes) at ``point`` (8, lanes), heading cosine and sine
+        ``cs`` (2, lanes), into k; with ``jac`` the global velocity Jacobian (row-major, as
+        ``_global_jacobian``) into jmat (9, lanes), at fixed (consistent) loads. ``work``
+        (8, lanes) and g (7, 4, lanes) are scratch."""
+        u = work[0]
+        v = work[1]
+        for lane in range(LANES):
+            c = cs[0, lane]
+            s = cs[1, lane]
+            u[lane] = c * point[0, lane] + s * point[1, lane]
+            v[lane] = c * point[1, lane] - s * point[0, lane]
         for w in range(4):
-            a = table[w, 0]
-            b = table[w, 1]
-            load = table[w, 9] + table[w, 10] * accel_x + table[w, 11] * accel_y
-            gx, gy, p, jxx, jxy, jyx, jyy = unit_wheel_force(u, v, r, table, w, eps2, jac)
-            fx = load * gx
-            fy = load * gy
-            power += load * p
-            fx_t += fx
-            fy_t += fy
-            mz_t += a * fy - b * fx
-            if jac:  # contact velocity w = B (u, v, r), B = [[1, 0, -b], [0, 1, a]]: J += B^T J_w B
-                jxx *= load
-                jxy *= load
-                jyx *= load
-                jyy *= load
-                jur = a * jxy - b * jxx
-                jvr = a * jyy - b * jyx
-                j0 += jxx
-                j1 += jxy
-                j2 += jur
-                j3 += jyx
-                j4 += jyy
-                j5 += jvr
-                j6 += a * jyx - b * jxx
-                j7 += a * jyy - b * jxy
-                j8 += a * jvr - b * jur
-        return fx_t, fy_t, mz_t, power, j0, j1, j2, j3, j4, j5, j6, j7, j8
-
-    @njit(cache=False, inline='always')
-    def consistent_forces(u, v, r, table, eps2, mass):
-        """(F_x, F_y, M_z), power and the body acceleration (a_x, a_y) at the loads consistent
-        with that acceleration, as the numpy kernel's ``_consistent_loads``. Every resultant
-        is c_0 + c_x a_x + c_y a_y for loads N = N_static + t_x a_x + t_y a_y: one force pass
-        and a 2x2 solve."""
-        s0x = s0y = sxx = sxy = syx = syy = 0.0
-        m0 = mx = my = p0 = px = py = 0.0
-        for w in range(4):
-            gx, gy, p, _, _, _, _ = unit_wheel_force(u, v, r, table, w, eps2, False)
-            n0 = table[w, 9]
-            tx = table[w, 10]
-            ty = table[w, 11]
-            gm = table[w, 0] * gy - table[w, 1] * gx
-            s0x += n0 * gx
-            sxx += tx * gx
-            syx += ty * gx
-            s0y += n0 * gy
-            sxy += tx * gy
-            syy += ty * gy
-            m0 += n0 * gm
-            mx += tx * gm
-            my += ty * gm
-            p0 += n0 * p
-            px += tx * p
-            py += ty * p
-        m00 = mass - sxx
-        m11 = mass - syy
-        idet = 1.0 / (m00 * m11 - syx * sxy)
-        bx = (m11 * s0x + syx * s0y) * idet
-        by = (m00 * s0y + sxy * s0x) * idet
-        return mass * bx, mass * by, m0 + mx * bx + my * by, p0 + px * bx + py * by, bx, by
-
-    @njit(cache=False, inline='always')
-    def accelerations(vx, vy, r, c, s, table, inv_mass, inv_inertia, eps2, jac):
-        """(dV_x/dt, dV_y/dt, dr/dt), the tyre power, and if ``jac`` the global velocity
-        Jacobian (row-major, as ``_global_jacobian``), at heading (cos, sin) = (c, s)."""
-        u = c * vx + s * vy
-        v = c * vy - s * vx
-        fx = fy = mz = power = accel_x = accel_y = 0.0
-        j0 = j1 = j2 = j3 = j4 = j5 = j6 = j7 = j8 = 0.0
-        if transfer:
-            fx, fy, mz, power, accel_x, accel_y = consistent_forces(u, v, r, table, eps2,
-                                                                    1.0 / inv_mass)
-        if jac or not transfer:  # the Jacobian at fixed (consistent) loads
-            (fx, fy, mz, power, j0, j1, j2, j3, j4, j5, j6, j7,
-             j8) = tyre_forces(u, v, r, table, accel_x, accel_y, eps2, jac)
-        ax = (c * fx - s * fy) * inv_mass
-        ay = (s * fx + c * fy) * inv_mass
-        alpha = mz * inv_inertia
-        if not jac:
-            return ax, ay, alpha, power, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
-        p0 = c * j0 - s * j3
-        p1 = c * j1 - s * j4
-        p2 = s * j0 + c * j3
-        p3 = s * j1 + c * j4
-        return (ax, ay, alpha, power,
-                (p0 * c - p1 * s) * inv_mass, (p0 * s + p1 * c) * inv_mass,
-                (c * j2 - s * j5) * inv_mass, (p2 * c - p3 * s) * inv_mass,
-                (p2 * s + p3 * c) * inv_mass, (s * j2 + c * j5) * inv_mass,
-                (j6 * c - j7 * s) * inv_inertia, (j6 * s + j7 * c) * inv_inertia,
-                j8 * inv_inertia)
-
-    LOG_MIN_PREVIOUS = math.log(1e-4)
-
-    turned = njit(cache=False, inline='always')(_turned)
-
-    @njit(cache=False, inline='always')
-    def store_derivative(dst, k, y, d):
-        """Row k of dst: the state derivative at y, from ``accelerations``' output d."""
-        dst[k, 0] = d[0]
-        dst[k, 1] = d[1]
-        dst[k, 2] = d[2]
-        dst[k, 3] = y[2]
-        dst[k, 4] = y[0]
-        dst[k, 5] = y[1]
-        dst[k, 6] = np.sqrt(y[0] * y[0] + y[1] * y[1])
-        dst[k, 7] = d[3]
-
-    @njit(cache=False, inline='always')
-    def rest_measure(y, inv_rest_speed, inv_rest_yaw):
-        return max(np.sqrt(y[0] * y[0] + y[1] * y[1]) * inv_rest_speed,
-                   abs(y[2]) * inv_rest_yaw) - 1.0
-
-    @njit(cache=False, inline='always')
-    def error_ratio(weights, rows, h, speed, inv_decel, inv_tol):
-        """The numpy kernel's _error_norm of h * sum_i weights[i] rows[i], over the tolerance
-        (inv_decel, inv_tol: reciprocals of the deceleration scale and the tolerance)."""
-        e0 = e1 = e2 = e3 = e4 = e5 = 0.0
-        for st in range(weights.shape[0]):
-            wt = weights[st]
-            if wt != 0.0:
-                e0 += wt * rows[st, 0]
-                e1 += wt * rows[st, 1]
-                e2 += wt * rows[st, 2]
-                e3 += wt * rows[st, 3]
-                e4 += wt * rows[st, 4]
-                e5 += wt * rows[st, 5]
-        duration = speed * inv_decel
-        distance = max(0.5 * speed * duration, 1.0)
-        duration = max(duration, 0.25)
-        norm = max(np.sqrt(e4 * e4 + e5 * e5), distance * abs(e3),
-                   duration * np.sqrt(e0 * e0 + e1 * e1), 0.25 * distance * abs(e2))
-        return h * norm * inv_tol
-
-    @njit(cache=False, fastmath={'contract', 'reassoc'})
-    def integrate(y, table, scale, mass, inertia, eps2, rest_speed, rest_yaw, tol,
-                  max_steps, max_step, ta, tc, tm, te, gamma, ea, ee, explicit_order,
-                  switch_speed, explicit_tol):
-        """Integrate one trajectory from state y (modified in place) to rest.
-
-        Returns (time, at_rest). ``scale`` is the deceleration scale of the error norm.
-        """
-        n_explicit = ea.shape[0]
+            unit_forces(u, v, point[2], table, w, locked[w], eps2, g, jac)
+        fx_t, fy_t, mz_t, power_t, accel_x, accel_y = work[2], work[3], work[4], work[5], \
+            work[6], work[7]
+        for lane in range(LANES):
+            if transfer:
+                # every resultant is c_0 + c_x a_x + c_y a_y for loads N_static + t_x a_x +
+                # t_y a_y: one pass and a 2x2 solve give the consistent acceleration (as the
+                # numpy kernel's _consistent_loads)
+                s0x = s0y = sxx = sxy = syx = syy = 0.0
+                m0 = mx = my = p0 = px = py = 0.0
+                for w in range(4):
+                    gx = g[0, w, lane]
+                    gy = g[1, w, lane]
+                    p = g[2, w, lane]
+                    n0 = table[_ROW_STATIC, w, lane]
+                    tx = table[_ROW_TX, w, lane]
+                    ty = table[_ROW_TY, w, lane]
+                    gm = table[_ROW_A, w, lane] * gy - table[_ROW_B, w, lane] * gx
+                    s0x += n0 * gx
+                    sxx += tx * gx
+                    syx += ty * gx
+                    s0y += n0 * gy
+                    sxy += tx * gy
+                    syy += ty * gy
+                    m0 += n0 * gm
+                    mx += tx * gm
+                    my += ty * gm
+                    p0 += n0 * p
+                    px += tx * p
+                    py += ty * p
+                m00 = mass - sxx
+                m11 = mass - syy
+                idet = 1.0 / (m00 * m11 - syx * sxy)
+                bx = (m11 * s0x + syx * s0y) * idet
+                by = (m00 * s0y + sxy * s0x) * idet
+                fx_t[lane] = mass * bx
+                fy_t[lane] = mass * by
+                mz_t[lane] = m0 + mx * bx + my * by
+                power_t[lane] = p0 + px * bx + py * by
+                accel_x[lane] = bx
+                accel_y[lane] = by
+            else:
+                fx = fy = mz = power = 0.0
+                for w in range(4):
+                    n0 = table[_ROW_STATIC, w, lane]
+                    gx = n0 * g[0, w, lane]
+                    gy = n0 * g[1, w, lane]
+                    fx += gx
+                    fy += gy
+                    mz += table[_ROW_A, w, lane] * gy - table[_ROW_B, w, lane] * gx
+                    power += n0 * g[2, w, lane]
+                fx_t[lane] = fx
+                fy_t[lane] = fy
+                mz_t[lane] = mz
+                power_t[lane] = power
         inv_mass = 1.0 / mass
         inv_inertia = 1.0 / inertia
-        inv_scale = 1.0 / scale
-        inv_tol = 1.0 / tol
-        inv_explicit_tol = 1.0 / explicit_tol
-        inv_rest_speed = 1.0 / rest_speed
-        inv_rest_yaw = 1.0 / rest_yaw
-        point = np.empty(8)
-        f = np.empty((1, 8))
-        stages = np.empty((4, 8))
-        kst = np.empty((n_explicit, 8))
-        known = 0  # f(y) already held in kst[0] (1) or in the last row of kst (2)
-        log_previous = 0.0  # log of the previous accepted step's error ratio
-        t = 0.0
-        h = min(0.02, max_step)
-        at_rest = rest_measure(y, inv_rest_speed, inv_rest_yaw) <= 0.0
-        steps = 0
-        while not at_rest and steps < max_steps:
-            steps += 1
-            speed = np.sqrt(y[0] * y[0] + y[1] * y[1])
-            g0 = rest_measure(y, inv_rest_speed, inv_rest_yaw)
-            cos0 = np.cos(y[3])
-            sin0 = np.sin(y[3])
-            if speed > switch_speed:
-                # explicit embedded pair (first same as last): the last stage point is the
-                # new solution
-                if known == 2:
-                    for q in range(8):
-                        kst[0, q] = kst[n_explicit - 1, q]
-                for st in range(1 if known else 0, n_explicit):
-                    for q in range(8):
-                        point[q] = y[q]
-                    for j in range(st):
-                        coef = h * ea[st, j]
-                        if coef != 0.0:
-                            for q in range(8):
-                                point[q] += coef * kst[j, q]
-                    c, s = turned(cos0, sin0, point[3] - y[3])
-                    store_derivative(kst, st, point, accelerations(
-                        point[0], point[1], point[2], c, s, table, inv_mass, inv_inertia,
-                        eps2, False))
-                ratio = error_ratio(ee, kst, h, speed, inv_scale, inv_explicit_tol)
-                order = explicit_order
-                accept = ratio <= 1.0
-                known = 1
-                if accept:
-                    known = 2
-                    for q in range(8):
-                        y[q] = point[q]
-            else:
-                # Rosenbrock-W step (ROS34PW2) for the stiff low-speed phase
-                known = 0
-                i0 = i1 = i2 = i3 = i4 = i5 = i6 = i7 = i8 = 0.0
-                for st in range(4):
-                    for q in range(8):
-                        acc = y[q]
-                        for j in range(st):
-                            acc += h * ta[st, j] * stages[j, q]
-                        point[q] = acc
-                    c, s = turned(cos0, sin0, point[3] - y[3])
-                    d = accelerations(point[0], point[1], point[2], c, s, table, inv_mass,
-                                      inv_inertia, eps2, st == 0)
-                    store_derivative(f, 0, point, d)
-                    if st == 0:  # (I - h gamma J)^-1 from the Jacobian at y
-                        hg = h * gamma
-                        m0 = 1.0 - hg * d[4]
-                        m1 = -hg * d[5]
-                        m2 = -hg * d[6]
-                        m3 = -hg * d[7]
-                        m4 = 1.0 - hg * d[8]
-                        m5 = -hg * d[9]
-                        m6 = -hg * d[10]
-                        m7 = -hg * d[11]
-                        m8 = 1.0 - hg * d[12]
-                        c0 = m4 * m8 - m5 * m7
-                        c1 = m5 * m6 - m3 * m8
-                        c2 = m3 * m7 - m4 * m6
-                        idet = 1.0 / (m0 * c0 + m1 * c1 + m2 * c2)
-                        i0 = c0 * idet
-                        i1 = (m2 * m7 - m1 * m8) * idet
-                        i2 = (m1 * m5 - m2 * m4) * idet
-                        i3 = c1 * idet
-                        i4 = (m0 * m8 - m2 * m6) * idet
-                        i5 = (m2 * m3 - m0 * m5) * idet
-                        i6 = c2 * idet
-                        i7 = (m1 * m6 - m0 * m7) * idet
-                        i8 = (m0 * m4 - m1 * m3) * idet
-                    for q in range(8):
-                        acc = f[0, q]
-                        for j in range(st):
-                            acc += tc[st, j] * stages[j, q]
-                        point[q] = acc  # reuse as right-hand side
-                    r0 = point[0]
-                    r1 = point[1]
-                    r2 = point[2]
-                    stages[st, 0] = gamma * (i0 * r0 + i1 * r1 + i2 * r2)
-                    stages[st, 1] = gamma * (i3 * r0 + i4 * r1 + i5 * r2)
-                    stages[st, 2] = gamma * (i6 * r0 + i7 * r1 + i8 * r2)
-                    for q in range(3, 8):
-                        stages[st, q] = gamma * point[q]
-                ratio = error_ratio(te, stages, h, speed, inv_scale, inv_tol)
-                order = 3.0
-                accept = ratio <= 1.0
-                if accept:
-                    for q in range(8):
-                        acc = 0.0
-                        for st in range(4):
-                            acc += tm[st] * stages[st, q]
-                        y[q] += h * acc
-            if accept:
-                t += h
-                g1 = rest_measure(y, inv_rest_speed, inv_rest_yaw)
-                if g1 <= 0.0:
-                    theta = min(max(g0 / max(g0 - g1, 1e-300), 0.0), 1.0)
-                    t += (theta - 1.0) * h
-                    at_rest = True
-            # step size: PI control after an accepted step, plain shrink after a rejection
-            if not np.isfinite(ratio):
-                factor = 0.2
-            elif accept:
-                log_ratio = np.log(max(ratio, 1e-10))
-                factor = 0.9 * np.exp((-0.7 * log_ratio + 0.4 * log_previous) / order)
-                factor = min(max(factor, 0.2), 4.0)
-                log_previous = max(log_ratio, LOG_MIN_PREVIOUS)
-            else:
-                factor = max(0.9 * ratio ** (-1.0 / order), 0.2)
-            h = min(h * factor, max_step)
-        return t, at_rest
+        for lane in range(LANES):
+            c = cs[0, lane]
+            s = cs[1, lane]
+            k[0, lane] = (c * fx_t[lane] - s * fy_t[lane]) * inv_mass
+            k[1, lane] = (s * fx_t[lane] + c * fy_t[lane]) * inv_mass
+            k[2, lane] = mz_t[lane] * inv_inertia
+            k[3, lane] = point[2, lane]
+            k[4, lane] = point[0, lane]
+            k[5, lane] = point[1, lane]
+            k[6, lane] = np.sqrt(point[0, lane] * point[0, lane] + point[1, lane] * point[1, lane])
+            k[7, lane] = power_t[lane]
+        if jac:  # contact velocity w = B (u, v, r), B = [[1, 0, -b], [0, 1, a]]: J += B^T J_w B
+            for lane in range(LANES):
+                j0 = j1 = j2 = j3 = j4 = j5 = j6 = j7 = j8 = 0.0
+                for w in range(4):
+                    a = table[_ROW_A, w, lane]
+                    b = table[_ROW_B, w, lane]
+                    load = table[_ROW_STATIC, w, lane]
+                    if transfer:
+                        load += (table[_ROW_TX, w, lane] * accel_x[lane]
+                                 + table[_ROW_TY, w, lane] * accel_y[lane])
+                    jxx = load * g[3, w, lane]
+                    jxy = load * g[4, w, lane]
+                    jyx = load * g[5, w, lane]
+                    jyy = load * g[6, w, lane]
+                    jur = a * jxy - b * jxx
+                    jvr = a * jyy - b * jyx
+                    j0 += jxx
+                    j1 += jxy
+                    j2 += jur
+                    j3 += jyx
+                    j4 += jyy
+                    j5 += jvr
+                    j6 += a * jyx - b * jxx
+                    j7 += a * jyy - b * jxy
+                    j8 += a * jvr - b * jur
+                c = cs[0, lane]
+                s = cs[1, lane]
+                p0 = c * j0 - s * j3
+                p1 = c * j1 - s * j4
+                p2 = s * j0 + c * j3
+                p3 = s * j1 + c * j4
+                jmat[0, lane] = (p0 * c - p1 * s) * inv_mass
+                jmat[1, lane] = (p0 * s + p1 * c) * inv_mass
+                jmat[2, lane] = (c * j2 - s * j5) * inv_mass
+                jmat[3, lane] = (p2 * c - p3 * s) * inv_mass
+                jmat[4, lane] = (p2 * s + p3 * c) * inv_mass
+                jmat[5, lane] = (s * j2 + c * j5) * inv_mass
+                jmat[6, lane] = (j6 * c - j7 * s) * inv_inertia
+                jmat[7, lane] = (j6 * s + j7 * c) * inv_inertia
+                jmat[8, lane] = j8 * inv_inertia
 
-    @njit(cache=False)
-    def wheel_table(i, a, b, locked, mu_lk, mu_lg, mu_lt, kappa, lam, cs, sn, static, tx, ty):
-        """Trajectory i's wheel table, a row per wheel: a, b, locked, mu (locked), mu_l, mu_s,
-        kappa^2 (kappa = mu_s N_static / C), cos and sin of the steer angle, static load, load
-        transfer dN/da_x and dN/da_y, lambda^2 (lambda = mu_l N_static / C). Per-sample inputs
-        have a row per trajectory, shared ones a single row."""
-        table = np.zeros((4, 13))
+    @njit(**inline)
+    def stage_heading(point, y, cs0, cs):
+        """(cos, sin) of the stage points' headings into cs, from those of the step's start
+        (cs0): by series, and by the library functions beyond ``SERIES_TURN_LIMIT``."""
+        for lane in range(LANES):
+            cs[0, lane], cs[1, lane] = turn_by_series(cs0[0, lane], cs0[1, lane],
+                                                      point[3, lane] - y[3, lane])
+        for lane in range(LANES):
+            if abs(point[3, lane] - y[3, lane]) >= SERIES_TURN_LIMIT:
+                cs[0, lane] = math.cos(point[3, lane])
+                cs[1, lane] = math.sin(point[3, lane])
+
+    @njit(**inline)
+    def stage_point(point, y, h, weights, stages, scale_by_h):
+        """point = y + sum_j weights[j] stages[j], times h per lane if ``scale_by_h``."""
+        for q in range(8):
+            for lane in range(LANES):
+                point[q, lane] = y[q, lane]
+        for j in range(weights.shape[0]):
+            coef = weights[j]
+            if coef != 0.0:
+                for q in range(8):
+                    for lane in range(LANES):
+                        point[q, lane] += (h[lane] * coef if scale_by_h else coef) * stages[
+                            j, q, lane]
+
+    @njit(**inline)
+    def error_ratio(weights, stages, h, y, inv_decel, inv_tol, out):
+        """The numpy kernel's _error_norm of h sum_i weights[i] stages[i], over the
+        tolerance, per lane (inv_decel: reciprocal of the deceleration scale)."""
+        for lane in range(LANES):
+            e0 = e1 = e2 = e3 = e4 = e5 = 0.0
+            for st in range(weights.shape[0]):
+                wt = weights[st]
+                e0 += wt * stages[st, 0, lane]
+                e1 += wt * stages[st, 1, lane]
+                e2 += wt * stages[st, 2, lane]
+                e3 += wt * stages[st, 3, lane]
+                e4 += wt * stages[st, 4, lane]
+                e5 += wt * stages[st, 5, lane]
+            speed = np.sqrt(y[0, lane] * y[0, lane] + y[1, lane] * y[1, lane])
+            duration = speed * inv_decel[lane]
+            distance = max(0.5 * speed * duration, 1.0)
+            duration = max(duration, 0.25)
+            norm = max(np.sqrt(e4 * e4 + e5 * e5), distance * abs(e3),
+                       duration * np.sqrt(e0 * e0 + e1 * e1), 0.25 * distance * abs(e2))
+            out[lane] = h[lane] * norm * inv_tol
+
+    @njit(**inline)
+    def rest_measure(y, i, inv_rest_speed, inv_rest_yaw):
+        """Below zero at rest: the larger of speed and yaw rate over their thresholds, less 1.
+        ``y`` is a state (8, ...) and i its index on the last axis."""
+        return max(np.sqrt(y[0, i] * y[0, i] + y[1, i] * y[1, i]) * inv_rest_speed,
+                   abs(y[2, i]) * inv_rest_yaw) - 1.0
+
+    @njit(**inline)
+    def next_step(h, ratio, accept, log_previous, order, max_step):
+        """PI control after an accepted step, plain shrink after a rejection:
+        (new step, log of the error ratio to remember)."""
+        if not np.isfinite(ratio):
+            factor = 0.2
+        elif accept:
+            log_ratio = np.log(max(ratio, 1e-10))
+            factor = 0.9 * np.exp((-0.7 * log_ratio + 0.4 * log_previous) / order)
+            factor = min(max(factor, 0.2), 4.0)
+            log_previous = max(log_ratio, log_min_previous)
+        else:
+            factor = max(0.9 * ratio ** (-1.0 / order), 0.2)
+        return min(h * factor, max_step), log_previous
+
+    @njit(**inline)
+    def fill_lane(table, lane, i, mu, mu_long, mu_lat, kappa, lam, cos_steer, sin_steer):
+        """Trajectory i's per-sample wheel parameters into one lane of the table (rows of the
+        inputs: one per trajectory, or a single shared row)."""
         for w in range(4):
-            table[w, 0] = a[w]
-            table[w, 1] = b[w]
-            table[w, 2] = 1.0 if locked[w] else 0.0
-            table[w, 3] = mu_lk[i if mu_lk.shape[0] > 1 else 0, w]
-            table[w, 4] = mu_lg[i if mu_lg.shape[0] > 1 else 0, w]
-            table[w, 5] = mu_lt[i if mu_lt.shape[0] > 1 else 0, w]
-            table[w, 6] = kappa[i if kappa.shape[0] > 1 else 0, w] ** 2
-            table[w, 12] = lam[i if lam.shape[0] > 1 else 0, w] ** 2
-            table[w, 7] = cs[i if cs.shape[0] > 1 else 0, w]
-            table[w, 8] = sn[i if sn.shape[0] > 1 else 0, w]
-            table[w, 9] = static[w]
-            if transfer:
-                table[w, 10] = tx[w]
-                table[w, 11] = ty[w]
+            table[_ROW_MU, w, lane] = mu[i if mu.shape[0] > 1 else 0, w]
+            table[_ROW_MU_LONG, w, lane] = mu_long[i if mu_long.shape[0] > 1 else 0, w]
+            table[_ROW_MU_LAT, w, lane] = mu_lat[i if mu_lat.shape[0] > 1 else 0, w]
+            table[_ROW_KAPPA2, w, lane] = kappa[i if kappa.shape[0] > 1 else 0, w] ** 2
+            table[_ROW_LAMBDA2, w, lane] = lam[i if lam.shape[0] > 1 else 0, w] ** 2
+            table[_ROW_COS, w, lane] = cos_steer[i if cos_steer.shape[0] > 1 else 0, w]
+            table[_ROW_SIN, w, lane] = sin_steer[i if sin_steer.shape[0] > 1 else 0, w]
+
+    @njit(**inline)
+    def new_table(a, b, static, tx, ty):
+        """A wheel table whose lanes all hold the shared rows and a harmless placeholder
+        tyre (idle lanes keep computing)."""
+        table = np.zeros((_TABLE_ROWS, 4, LANES))
+        for w in range(4):
+            for lane in range(LANES):
+                table[_ROW_A, w, lane] = a[w]
+                table[_ROW_B, w, lane] = b[w]
+                table[_ROW_STATIC, w, lane] = static[w]
+                table[_ROW_MU, w, lane] = 0.5
+                table[_ROW_MU_LAT, w, lane] = 0.5
+                table[_ROW_MU_LONG, w, lane] = 0.01
+                table[_ROW_COS, w, lane] = 1.0
+                if transfer:
+                    table[_ROW_TX, w, lane] = tx[w]
+                    table[_ROW_TY, w, lane] = ty[w]
         return table
 
-    @njit(cache=False, parallel=True)
-    def kernel(y0, a, b, locked, mu_lk, mu_lg, mu_lt, kappa, lam, cs, sn, decel, static, tx, ty,
-               mass, inertia, eps, rest_speed, rest_yaw, tol, max_steps, max_step, ta,
-               tc, tm, te, gamma, ea, ee, explicit_order, switch_speed, explicit_tol):
-        n = y0.shape[0]
-        out = np.empty((n, 8))
-        tout = np.zeros(n)
-        rest = np.zeros(n, dtype=np.bool_)
-        eps2 = eps * eps
-        for i in prange(n):
-            row = np.int64(i)
-            table = wheel_table(row, a, b, locked, mu_lk, mu_lg, mu_lt, kappa, lam, cs, sn,
-                                static, tx, ty)
-            scale = decel[row if decel.shape[0] > 1 else 0]
-            y = y0[i].copy()
-            t, at_rest = integrate(y, table, scale, mass, inertia, eps2, rest_speed,
-                                   rest_yaw, tol, max_steps, max_step, ta, tc, tm, te, gamma,
-                                   ea, ee, explicit_order, switch_speed, explicit_tol)
-            for k in range(8):
-                out[i, k] = y[k]
-            tout[i] = t
-            rest[i] = at_rest
-        return out, tout, rest
+    @njit(**opts)
+    def run_phase(ids, ys, ts, hs, logs, steps, status, wheels, decel, mass, inertia, eps2,
+                  rest_speed, rest_yaw, tol, max_steps, max_step, switch_speed, explicit_tol,
+                  explicit):
+        """Carry the trajectories ``ids`` through one phase, LANES at a time: the explicit
+        pair while above ``switch_speed`` (``explicit``), else the Rosenbrock scheme to rest.
+        Per-trajectory state, read and written: ys (n, 8), time ts, step hs, controller memory
+        logs, step count steps, status (0 moving, 1 at rest, 2 out of steps)."""
+        a, b, locked, mu, mu_long, mu_lat, kappa, lam, cos_steer, sin_steer, static, tx, \
+            ty = wheels
+        inv_rest_speed = 1.0 / rest_speed
+        inv_rest_yaw = 1.0 / rest_yaw
+        inv_tol = 1.0 / (explicit_tol if explicit else tol)
+        order = _DP_ORDER if explicit else 3.0
+        table = new_table(a, b, static, tx, ty)
+        y = np.zeros((8, LANES))
+        point = np.zeros((8, LANES))
+        stages = np.zeros((7, 8, LANES))
+        f = np.zeros((8, LANES))
+        jmat = np.zeros((9, LANES))
+        inv_m = np.zeros((9, LANES))
+        work = np.zeros((8, LANES))
+        g = np.zeros((7, 4, LANES))
+        cs0 = np.zeros((2, LANES))
+        cs = np.zeros((2, LANES))
+        h = np.full(LANES, 0.01)
+        t = np.zeros(LANES)
+        log_previous = np.zeros(LANES)
+        n_steps = np.zeros(LANES, dtype=np.int64)
+        inv_decel = np.ones(LANES)
+        ratio = np.zeros(LANES)
+        g0 = np.zeros(LANES)
+        lane_id = np.full(LANES, -1, dtype=np.int64)
+        known = np.zeros(LANES, dtype=np.int64)  # f(y) held in stages[0] (1) or stages[6] (2)
+        y[0, :] = 1.0  # idle lanes: a harmless moving state
+        taken = 0
+        while True:
+            active = 0
+            for lane in range(LANES):  # retire finished trajectories, take new ones
+                i = lane_id[lane]
+                if i >= 0:
+                    if explicit and np.sqrt(y[0, lane] ** 2 + y[1, lane] ** 2) <= switch_speed:
+                        pass
+                    elif status[i] == 0 and n_steps[lane] < max_steps:
+                        active += 1
+                        continue
+                    for q in range(8):
+                        ys[i, q] = y[q, lane]
+                    ts[i] = t[lane]
+                    hs[i] = h[lane]
+                    logs[i] = log_previous[lane]
+                    steps[i] = n_steps[lane]
+                    if status[i] == 0 and n_steps[lane] >= max_steps:
+                        status[i] = 2
+                    lane_id[lane] = -1
+                while taken < ids.shape[0]:
+                    i = ids[taken]
+                    taken += 1
+                    if status[i] != 0 or (explicit and np.sqrt(
+                            ys[i, 0] ** 2 + ys[i, 1] ** 2) <= switch_speed):
+                        continue
+                    lane_id[lane] = i
+                    for q in range(8):
+                        y[q, lane] = ys[i, q]
+                    t[lane] = ts[i]
+                    h[lane] = hs[i]
+                    log_previous[lane] = logs[i]
+                    n_steps[lane] = steps[i]
+                    known[lane] = 0
+                    inv_decel[lane] = 1.0 / decel[i if decel.shape[0] > 1 else 0]
+                    fill_lane(table, lane, i, mu, mu_long, mu_lat, kappa, lam, cos_steer,
+                              sin_steer)
+                    active += 1
+                    break
+            if active == 0:
+                break
+            for lane in range(LANES):
+                cs0[0, lane] = math.cos(y[3, lane])
+                cs0[1, lane] = math.sin(y[3, lane])
+                g0[lane] = rest_measure(y, lane, inv_rest_speed, inv_rest_yaw)
+            if explicit:  # Dormand-Prince 5(4), first same as last
+                need_first = False
+                for lane in range(LANES):
+                    if known[lane] == 2:
+                        for q in range(8):
+                            stages[0, q, lane] = stages[6, q, lane]
+                    elif known[lane] == 0:
+                        need_first = True
+                if need_first:
+                    derivative(y, cs0, table, locked, eps2, mass, inertia, False, f, jmat,
+                               work, g)
+                    for lane in range(LANES):
+                        if known[lane] == 0:
+                            for q in range(8):
+                                stages[0, q, lane] = f[q, lane]
+                for st in range(1, 7):
+                    stage_point(point, y, h, dp_a[st, :st], stages, True)
+                    stage_heading(point, y, cs0, cs)
+                    derivative(point, cs, table, locked, eps2, mass, inertia, False,
+                               stages[st], jmat, work, g)
+                error_ratio(dp_e, stages, h, y, inv_decel, inv_tol, ratio)
+                # the last stage point is the new solution
+            else:  # Rosenbrock-W (ROS34PW2)
+                for st in range(4):
+                    stage_point(point, y, h, ros_a[st, :st], stages, True)
+                    if st == 0:
+                        derivative(point, cs0, table, locked, eps2, mass, inertia, True, f,
+                                   jmat, work, g)
+                        for lane in range(LANES):  # (I - h gamma J)^-1
+                            hg = h[lane] * gamma
+                            m0 = 1.0 - hg * jmat[0, lane]
+                            m1 = -hg * jmat[1, lane]
+                            m2 = -hg * jmat[2, lane]
+                            m3 = -hg * jmat[3, lane]
+                            m4 = 1.0 - hg * jmat[4, lane]
+                            m5 = -hg * jmat[5, lane]
+                            m6 = -hg * jmat[6, lane]
+                            m7 = -hg * jmat[7, lane]
+                            m8 = 1.0 - hg * jmat[8, lane]
+                            c0 = m4 * m8 - m5 * m7
+                            c1 = m5 * m6 - m3 * m8
+                            c2 = m3 * m7 - m4 * m6
+                            idet = 1.0 / (m0 * c0 + m1 * c1 + m2 * c2)
+                            inv_m[0, lane] = c0 * idet
+                            inv_m[1, lane] = (m2 * m7 - m1 * m8) * idet
+                            inv_m[2, lane] = (m1 * m5 - m2 * m4) * idet
+                            inv_m[3, lane] = c1 * idet
+                            inv_m[4, lane] = (m0 * m8 - m2 * m6) * idet
+                            inv_m[5, lane] = (m2 * m3 - m0 * m5) * idet
+                            inv_m[6, lane] = c2 * idet
+                            inv_m[7, lane] = (m1 * m6 - m0 * m7) * idet
+                            inv_m[8, lane] = (m0 * m4 - m1 * m3) * idet
+                    else:
+                        stage_heading(point, y, cs0, cs)
+                        derivative(point, cs, table, locked, eps2, mass, inertia, False, f,
+                                   jmat, work, g)
+                    stage_point(point, f, h, ros_c[st, :st], stages, False)  # right-hand side
+                    for lane in range(LANES):
+                        r0 = point[0, lane]
+                        r1 = point[1, lane]
+                        r2 = point[2, lane]
+                        stages[st, 0, lane] = gamma * (inv_m[0, lane] * r0 + inv_m[1, lane] * r1
+                                                       + inv_m[2, lane] * r2)
+                        stages[st, 1, lane] = gamma * (inv_m[3, lane] * r0 + inv_m[4, lane] * r1
+                                                       + inv_m[5, lane] * r2)
+                        stages[st, 2, lane] = gamma * (inv_m[6, lane] * r0 + inv_m[7, lane] * r1
+                                                       + inv_m[8, lane] * r2)
+                    for q in range(3, 8):
+                        for lane in range(LANES):
+                            stages[st, q, lane] = gamma * point[q, lane]
+                error_ratio(ros_e, stages, h, y, inv_decel, inv_tol, ratio)
+                stage_point(point, y, h, ros_m, stages, True)  # the new solution
+            for lane in range(LANES):  # accept or reject, rest, next step size
+                i = lane_id[lane]
+                if i < 0:
+                    continue
+                accept = ratio[lane] <= 1.0
+                n_steps[lane] += 1
+                if explicit:
+                    known[lane] = 2 if accept else 1
+                if accept:
+                    for q in range(8):
+                        y[q, lane] = point[q, lane]
+                    t[lane] += h[lane]
+                    g1 = rest_measure(y, lane, inv_rest_speed, inv_rest_yaw)
+                    if g1 <= 0.0:  # rest time by linear interpolation of the rest measure
+                        theta = min(max(g0[lane] / max(g0[lane] - g1, 1e-300), 0.0), 1.0)
+                        t[lane] += (theta - 1.0) * h[lane]
+                        status[i] = 1
+                h[lane], log_previous[lane] = next_step(h[lane], ratio[lane], accept,
+                                                        log_previous[lane], order, max_step)
 
-    return _CompiledKernel(run=kernel, wheel_table=wheel_table, accelerations=accelerations)
+    @njit(cache=False, parallel=True)
+    def kernel(y0, wheels, decel, mass, inertia, eps, rest_speed, rest_yaw, tol, max_steps,
+               max_step, switch_speed, explicit_tol, n_chunks):
+        """All trajectories y0 (n, 8) to rest: (final states, times, at rest). The batch is cut
+        into n_chunks, run in parallel; each runs its explicit phase, then its Rosenbrock
+        phase (a trajectory does not go back to the explicit pair)."""
+        n = y0.shape[0]
+        ys = y0.copy()
+        ts = np.zeros(n)
+        hs = np.full(n, min(0.02, max_step))
+        logs = np.zeros(n)
+        steps = np.zeros(n, dtype=np.int64)
+        status = np.zeros(n, dtype=np.int64)
+        for i in range(n):
+            if max(np.sqrt(y0[i, 0] ** 2 + y0[i, 1] ** 2) / rest_speed,
+                   abs(y0[i, 2]) / rest_yaw) <= 1.0:
+                status[i] = 1
+        eps2 = eps * eps
+        for chunk in prange(n_chunks):
+            ids = np.arange(chunk * n // n_chunks, (chunk + 1) * n // n_chunks)
+            for explicit in (True, False):
+                run_phase(ids, ys, ts, hs, logs, steps, status, wheels, decel, mass, inertia,
+                          eps2, rest_speed, rest_yaw, tol, max_steps, max_step, switch_speed,
+                          explicit_tol, explicit)
+        return ys, ts, status == 1
+
+    @njit(**opts)
+    def derivative_at(point, heading, i, wheels, mass, inertia, eps, jac):
+        """Test hook: ``derivative`` at stage points (8, LANES) whose headings turned from
+        ``heading`` (LANES,) by series or library, every lane with trajectory i's wheels.
+        Returns the state derivative (8, LANES) and the velocity Jacobian (9, LANES)."""
+        a, b, locked, mu, mu_long, mu_lat, kappa, lam, cos_steer, sin_steer, static, tx, \
+            ty = wheels
+        table = new_table(a, b, static, tx, ty)
+        for lane in range(LANES):
+            fill_lane(table, lane, i, mu, mu_long, mu_lat, kappa, lam, cos_steer, sin_steer)
+        start = np.zeros((8, LANES))
+        cs0 = np.zeros((2, LANES))
+        cs = np.zeros((2, LANES))
+        for lane in range(LANES):
+            start[3, lane] = heading[lane]
+            cs0[0, lane] = math.cos(heading[lane])
+            cs0[1, lane] = math.sin(heading[lane])
+        stage_heading(point, start, cs0, cs)
+        k = np.zeros((8, LANES))
+        jmat = np.zeros((9, LANES))
+        derivative(point, cs, table, locked, eps * eps, mass, inertia, jac, k, jmat,
+                   np.zeros((8, LANES)), np.zeros((7, 4, LANES)))
+        return k, jmat
+
+    return _CompiledKernel(run=kernel, derivative_at=derivative_at)
 
 
 class _CompiledKernel(NamedTuple):
     run: object  # the batch kernel
-    wheel_table: object  # (i, *_wheel_table_inputs(model)) -> (4, 13) table, for tests
-    accelerations: object  # the compiled right-hand side, for tests
+    derivative_at: object  # the compiled right-hand side, for tests
 
 
 _NUMBA_KERNELS: dict[bool, _CompiledKernel] = {}
@@ -1369,25 +1502,25 @@ def _compiled_kernel(transfer: bool) -> _CompiledKernel:
     return _NUMBA_KERNELS[transfer]
 
 
-def _wheel_table_inputs(model):
-    """The compiled kernel's per-wheel inputs, as its ``wheel_table`` takes them after i."""
+def _wheel_inputs(model):
+    """The compiled kernel's wheel inputs: a, b, locked, the per-sample (k, 4) mu, mu_l, mu_s,
+    kappa, lambda, steer cosine and sine, static loads, load transfer dN/da_x, dN/da_y."""
     locked = np.zeros(4, dtype=np.bool_)
     locked[model.locked] = True
     return (model.a_full, model.b_full, locked, *model.full, model.static_load,
             model.transfer_x, model.transfer_y)
 
 
-def _numba_runout(model, y0, rest_speed, rest_yaw_rate, tolerance, max_steps,
-                  max_step):
-    a, b, locked, *full, static, tx, ty = _wheel_table_inputs(model)
+def _numba_runout(model, y0, rest_speed, rest_yaw_rate, tolerance, max_steps, max_step):
+    y = np.ascontiguousarray(np.stack(y0, axis=1))
+    n = y.shape[0]
+    # a few chunks per thread balance the load; each chunk wants several lanes' worth of work
+    n_chunks = max(1, min(4 * _numba.get_num_threads(), n // (4 * LANES)))
     out, time, rest = _compiled_kernel(model.load_transfer).run(
-        np.ascontiguousarray(np.stack(y0, axis=1)), a, b, locked, *full, model.decel,
-        static, tx, ty,
-        model.mass, model.inertia, model.eps, rest_speed, rest_yaw_rate, tolerance,
-        int(max_steps), max_step, _TA, _TC, _TM, _TE, _GAMMA_DIAG, _DP_A, _DP_E, _DP_ORDER,
-        SWITCH_SPEED, tolerance * EXPLICIT_TOLERANCE_FACTOR)
+        y, _wheel_inputs(model), model.decel, model.mass, model.inertia, model.eps,
+        rest_speed, rest_yaw_rate, tolerance, int(max_steps), max_step, SWITCH_SPEED,
+        tolerance * EXPLICIT_TOLERANCE_FACTOR, n_chunks)
     return out.T, time, rest
-
 
 # --------------------------------------------------------------------------------------------
 # Inverse helper: separation velocity from a measured rest pose

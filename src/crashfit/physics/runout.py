@@ -14,9 +14,11 @@ the yaw rate are both below the rest thresholds.
 with no checks. The numpy kernel is a Rosenbrock-W method (Rang & Angermann 2005, ROS34PW2:
 order 3, embedded order 2, stiffly accurate, A-stable) with an analytic Jacobian of the velocity
 block, a step size per trajectory, and the batch compacted as trajectories come to rest. The
-compiled (numba) kernel uses the same scheme below ``SWITCH_SPEED``, where the tyre slip
-dynamics are stiff, and the explicit Dormand-Prince 5(4) pair above it. Both measure local
-errors by their effect on the rest position (see ``MIN_DECELERATION``).
+compiled (numba) kernel uses the explicit Dormand-Prince 5(4) pair until the speed falls to
+``SWITCH_SPEED``, and the same Rosenbrock scheme from there, where the tyre slip dynamics are
+stiff; it runs trajectories in lock step, ``LANES`` per thread, so that its loops compile to
+SIMD code. Both measure local errors by their effect on the rest position (see
+``MIN_DECELERATION``).
 :func:`simulate_runout_reference` integrates one trajectory with ``scipy.integrate.solve_ivp``
 at tight tolerance, with a terminal rest event. :func:`separation_velocity_from_rest` inverts
 the run-out by multi-start least squares.
@@ -555,7 +557,8 @@ def _combine(weights, stages):
 MIN_DECELERATION = 0.1
 
 #: The compiled kernel switches from its explicit Dormand-Prince 5(4) scheme to the Rosenbrock
-#: scheme below this CG speed (m/s), where the tyre slip dynamics turn stiff.
+#: scheme once the CG speed is at or below this (m/s), where the tyre slip dynamics turn stiff,
+#: and keeps the Rosenbrock scheme to rest.
 SWITCH_SPEED = 2.0
 #: Its explicit steps run at this fraction of the tolerance: their embedded error estimate
 #: understated the global error by about that much in the convergence study (docs/runout.md).

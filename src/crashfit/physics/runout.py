@@ -1346,21 +1346,14 @@ def _make_numba_kernel(transfer: bool):
                 cs0[1, lane] = math.sin(y[3, lane])
                 g0[lane] = rest_measure(y, lane, inv_rest_speed, inv_rest_yaw)
             if explicit:  # Dormand-Prince 5(4), first same as last
-                need_first = False
+                first = 1
                 for lane in range(LANES):
                     if known[lane] == 2:
                         for q in range(8):
                             stages[0, q, lane] = stages[6, q, lane]
                     elif known[lane] == 0:
-                        need_first = True
-                if need_first:
-                    derivative(y, cs0, table, locked, eps2, mass, inertia, False, f, jmat,
-                               work, g)
-                    for lane in range(LANES):
-                        if known[lane] == 0:
-                            for q in range(8):
-                                stages[0, q, lane] = f[q, lane]
-                for st in range(1, 7):
+                        first = 0  # a new trajectory: the first stage again for every lane
+                for st in range(first, 7):
                     stage_point(point, y, h, dp_a[st, :st], stages, True)
                     stage_heading(point, y, cs0, cs)
                     derivative(point, cs, table, locked, eps2, mass, inertia, False,

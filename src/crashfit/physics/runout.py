@@ -1300,6 +1300,7 @@ def _make_numba_kernel(transfer: bool):
         lane_id = np.full(LANES, -1, dtype=np.int64)
         known = np.zeros(LANES, dtype=np.int64)  # f(y) held in stages[0] (1) or stages[6] (2)
         y[0, :] = 1.0  # idle lanes: a harmless moving state
+        cs0[0, :] = 1.0  # the cosine and sine of each lane's heading
         taken = 0
         while True:
             active = 0
@@ -1334,6 +1335,8 @@ def _make_numba_kernel(transfer: bool):
                     log_previous[lane] = logs[i]
                     n_steps[lane] = steps[i]
                     known[lane] = 0
+                    cs0[0, lane] = math.cos(y[3, lane])
+                    cs0[1, lane] = math.sin(y[3, lane])
                     inv_decel[lane] = 1.0 / decel[i if decel.shape[0] > 1 else 0]
                     fill_lane(table, lane, i, mu, mu_long, mu_lat, kappa, lam, cos_steer,
                               sin_steer)
@@ -1342,8 +1345,6 @@ def _make_numba_kernel(transfer: bool):
             if active == 0:
                 break
             for lane in range(LANES):
-                cs0[0, lane] = math.cos(y[3, lane])
-                cs0[1, lane] = math.sin(y[3, lane])
                 g0[lane] = rest_measure(y, lane, inv_rest_speed, inv_rest_yaw)
             if explicit:  # Dormand-Prince 5(4), first same as last
                 first = 1
@@ -1410,6 +1411,7 @@ def _make_numba_kernel(transfer: bool):
                             stages[st, q, lane] = gamma * point[q, lane]
                 error_ratio(ros_e, stages, h, y, inv_decel, inv_tol, ratio)
                 stage_point(point, y, h, ros_m, stages, True)  # the new solution
+                stage_heading(point, y, cs0, cs)
             for lane in range(LANES):  # accept or reject, rest, next step size
                 i = lane_id[lane]
                 if i < 0:
@@ -1418,9 +1420,11 @@ def _make_numba_kernel(transfer: bool):
                 n_steps[lane] += 1
                 if explicit:
                     known[lane] = 2 if accept else 1
-                if accept:
+                if accept:  # (point and its heading's cos, sin: the new solution)
                     for q in range(8):
                         y[q, lane] = point[q, lane]
+                    cs0[0, lane] = cs[0, lane]
+                    cs0[1, lane] = cs[1, lane]
                     t[lane] += h[lane]
                     g1 = rest_measure(y, lane, inv_rest_speed, inv_rest_yaw)
                     if g1 <= 0.0:  # rest time by linear interpolation of the rest measure

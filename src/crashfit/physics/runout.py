@@ -955,9 +955,10 @@ HAVE_NUMBA = _numba is not None
 #: Trajectories integrated in lock step by one thread of the compiled kernel.
 LANES = 16
 
-#: Rows of the compiled kernel's table of per-sample wheel parameters (row, wheel, lane).
-_ROW_MU, _ROW_MU_LONG, _ROW_MU_LAT, _ROW_KAPPA2, _ROW_LAMBDA2, _ROW_COS, _ROW_SIN = range(7)
-_TABLE_ROWS = 7
+#: Rows of the compiled kernel's wheel table (row, wheel, lane).
+_ROW_A, _ROW_B, _ROW_MU, _ROW_MU_LONG, _ROW_MU_LAT, _ROW_KAPPA2, _ROW_COS, _ROW_SIN = range(8)
+_ROW_STATIC, _ROW_TX, _ROW_TY, _ROW_LAMBDA2 = range(8, 12)
+_TABLE_ROWS = 12
 
 
 def _turn_by_series(cos0, sin0, delta):
@@ -990,13 +991,13 @@ def _make_numba_kernel(transfer: bool):
     log_min_previous = math.log(1e-4)
 
     @njit(**inline)
-    def unit_forces(u, v, r, table, w, a_w, b_w, locked_w, eps2, g, jac):
+    def unit_forces(u, v, r, table, w, locked_w, eps2, g, jac):
         """Wheel w's force per newton of load (g[0:2, w]) and power (g[2, w]) in every lane,
         and with ``jac`` d(g_x, g_y)/d(w_x, w_y) (g[3:7, w]), w the contact slip velocity."""
         if locked_w:
-            for lane in range(u.shape[0]):
-                wx = u[lane] - r[lane] * b_w
-                wy = v[lane] + r[lane] * a_w
+            for lane in range(LANES):
+                wx = u[lane] - r[lane] * table[_ROW_B, w, lane]
+                wy = v[lane] + r[lane] * table[_ROW_A, w, lane]
                 d2 = wx * wx + wy * wy + eps2
                 gain = table[_ROW_MU, w, lane] / np.sqrt(d2)
                 g[0, w, lane] = -gain * wx
@@ -1009,9 +1010,9 @@ def _make_numba_kernel(transfer: bool):
                     g[5, w, lane] = q * wx * wy
                     g[6, w, lane] = q * wy * wy - gain
         else:  # rolling or braked, in the wheel frame
-            for lane in range(u.shape[0]):
-                wx = u[lane] - r[lane] * b_w
-                wy = v[lane] + r[lane] * a_w
+            for lane in range(LANES):
+                wx = u[lane] - r[lane] * table[_ROW_B, w, lane]
+                wy = v[lane] + r[lane] * table[_ROW_A, w, lane]
                 c = table[_ROW_COS, w, lane]
                 s = table[_ROW_SIN, w, lane]
                 lam2 = table[_ROW_LAMBDA2, w, lane]
@@ -1040,25 +1041,23 @@ def _make_numba_kernel(transfer: bool):
                     g[6, w, lane] = s * s * jll + c * s * (jsl + jls) + c * c * jss
 
     @njit(**inline)
-    def derivative(point, cs, table, body, eps2, mass, inertia, jac, k, jmat, work, g):
+    def derivative(point, cs, table, locked, eps2, mass, inertia, jac, k, jmat, work, g):
         """The state derivative (8, lanes) at ``point`` (8, lanes), heading cosine and sine
         ``cs`` (2, lanes), into k; with ``jac`` the global velocity Jacobian (row-major, as
-        ``_global_jacobian``) into jmat (9, lanes), at fixed (consistent) loads. ``body``: the
-        wheels' a, b, locked flags, static loads and load transfer dN/da_x, dN/da_y. ``work``
+        ``_global_jacobian``) into jmat (9, lanes), at fixed (consistent) loads. ``work``
         (8, lanes) and g (7, 4, lanes) are scratch."""
-        wheel_a, wheel_b, locked, static, tx_w, ty_w = body
         u = work[0]
         v = work[1]
-        for lane in range(point.shape[1]):
+        for lane in range(LANES):
             c = cs[0, lane]
             s = cs[1, lane]
             u[lane] = c * point[0, lane] + s * point[1, lane]
             v[lane] = c * point[1, lane] - s * point[0, lane]
         for w in range(4):
-            unit_forces(u, v, point[2], table, w, wheel_a[w], wheel_b[w], locked[w], eps2, g, jac)
+            unit_forces(u, v, point[2], table, w, locked[w], eps2, g, jac)
         fx_t, fy_t, mz_t, power_t, accel_x, accel_y = work[2], work[3], work[4], work[5], \
             work[6], work[7]
-        for lane in range(point.shape[1]):
+        for lane in range(LANES):
             if transfer:
                 # every resultant is c_0 + c_x a_x + c_y a_y for loads N_static + t_x a_x +
                 # t_y a_y: one pass and a 2x2 solve give the consistent acceleration (as the
@@ -1069,10 +1068,10 @@ def _make_numba_kernel(transfer: bool):
                     gx = g[0, w, lane]
                     gy = g[1, w, lane]
                     p = g[2, w, lane]
-                    n0 = static[w]
-                    tx = tx_w[w]
-                    ty = ty_w[w]
-                    gm = wheel_a[w] * gy - wheel_b[w] * gx
+                    n0 = table[_ROW_STATIC, w, lane]
+                    tx = table[_ROW_TX, w, lane]
+                    ty = table[_ROW_TY, w, lane]
+                    gm = table[_ROW_A, w, lane] * gy - table[_ROW_B, w, lane] * gx
                     s0x += n0 * gx
                     sxx += tx * gx
                     syx += ty * gx
@@ -1099,12 +1098,12 @@ def _make_numba_kernel(transfer: bool):
             else:
                 fx = fy = mz = power = 0.0
                 for w in range(4):
-                    n0 = static[w]
+                    n0 = table[_ROW_STATIC, w, lane]
                     gx = n0 * g[0, w, lane]
                     gy = n0 * g[1, w, lane]
                     fx += gx
                     fy += gy
-                    mz += wheel_a[w] * gy - wheel_b[w] * gx
+                    mz += table[_ROW_A, w, lane] * gy - table[_ROW_B, w, lane] * gx
                     power += n0 * g[2, w, lane]
                 fx_t[lane] = fx
                 fy_t[lane] = fy
@@ -1112,7 +1111,7 @@ def _make_numba_kernel(transfer: bool):
                 power_t[lane] = power
         inv_mass = 1.0 / mass
         inv_inertia = 1.0 / inertia
-        for lane in range(point.shape[1]):
+        for lane in range(LANES):
             c = cs[0, lane]
             s = cs[1, lane]
             k[0, lane] = (c * fx_t[lane] - s * fy_t[lane]) * inv_mass
@@ -1124,15 +1123,15 @@ def _make_numba_kernel(transfer: bool):
             k[6, lane] = np.sqrt(point[0, lane] * point[0, lane] + point[1, lane] * point[1, lane])
             k[7, lane] = power_t[lane]
         if jac:  # contact velocity w = B (u, v, r), B = [[1, 0, -b], [0, 1, a]]: J += B^T J_w B
-            for lane in range(point.shape[1]):
+            for lane in range(LANES):
                 j0 = j1 = j2 = j3 = j4 = j5 = j6 = j7 = j8 = 0.0
                 for w in range(4):
-                    a = wheel_a[w]
-                    b = wheel_b[w]
-                    load = static[w]
+                    a = table[_ROW_A, w, lane]
+                    b = table[_ROW_B, w, lane]
+                    load = table[_ROW_STATIC, w, lane]
                     if transfer:
-                        load += (tx_w[w] * accel_x[lane]
-                                 + ty_w[w] * accel_y[lane])
+                        load += (table[_ROW_TX, w, lane] * accel_x[lane]
+                                 + table[_ROW_TY, w, lane] * accel_y[lane])
                     jxx = load * g[3, w, lane]
                     jxy = load * g[4, w, lane]
                     jyx = load * g[5, w, lane]
@@ -1168,10 +1167,10 @@ def _make_numba_kernel(transfer: bool):
     def stage_heading(point, y, cs0, cs):
         """(cos, sin) of the stage points' headings into cs, from those of the step's start
         (cs0): by series, and by the library functions beyond ``SERIES_TURN_LIMIT``."""
-        for lane in range(point.shape[1]):
+        for lane in range(LANES):
             cs[0, lane], cs[1, lane] = turn_by_series(cs0[0, lane], cs0[1, lane],
                                                       point[3, lane] - y[3, lane])
-        for lane in range(point.shape[1]):
+        for lane in range(LANES):
             if abs(point[3, lane] - y[3, lane]) >= SERIES_TURN_LIMIT:
                 cs[0, lane] = math.cos(point[3, lane])
                 cs[1, lane] = math.sin(point[3, lane])
@@ -1180,13 +1179,13 @@ def _make_numba_kernel(transfer: bool):
     def stage_point(point, y, h, weights, stages, scale_by_h):
         """point = y + sum_j weights[j] stages[j], times h per lane if ``scale_by_h``."""
         for q in range(8):
-            for lane in range(point.shape[1]):
+            for lane in range(LANES):
                 point[q, lane] = y[q, lane]
         for j in range(weights.shape[0]):
             coef = weights[j]
             if coef != 0.0:
                 for q in range(8):
-                    for lane in range(point.shape[1]):
+                    for lane in range(LANES):
                         point[q, lane] += (h[lane] * coef if scale_by_h else coef) * stages[
                             j, q, lane]
 
@@ -1194,7 +1193,7 @@ def _make_numba_kernel(transfer: bool):
     def error_ratio(weights, stages, h, y, inv_decel, inv_tol, out):
         """The numpy kernel's _error_norm of h sum_i weights[i] stages[i], over the
         tolerance, per lane (inv_decel: reciprocal of the deceleration scale)."""
-        for lane in range(out.shape[0]):
+        for lane in range(LANES):
             e0 = e1 = e2 = e3 = e4 = e5 = 0.0
             for st in range(weights.shape[0]):
                 wt = weights[st]
@@ -1248,23 +1247,29 @@ def _make_numba_kernel(transfer: bool):
             table[_ROW_SIN, w, lane] = sin_steer[i if sin_steer.shape[0] > 1 else 0, w]
 
     @njit(**inline)
-    def new_table(width):
-        """A table of ``width`` lanes, each holding a harmless placeholder tyre (idle lanes
-        keep computing)."""
-        table = np.zeros((_TABLE_ROWS, 4, width))
+    def new_table(a, b, static, tx, ty):
+        """A wheel table whose lanes all hold the shared rows and a harmless placeholder
+        tyre (idle lanes keep computing)."""
+        table = np.zeros((_TABLE_ROWS, 4, LANES))
         for w in range(4):
-            for lane in range(width):
+            for lane in range(LANES):
+                table[_ROW_A, w, lane] = a[w]
+                table[_ROW_B, w, lane] = b[w]
+                table[_ROW_STATIC, w, lane] = static[w]
                 table[_ROW_MU, w, lane] = 0.5
                 table[_ROW_MU_LAT, w, lane] = 0.5
                 table[_ROW_MU_LONG, w, lane] = 0.01
                 table[_ROW_COS, w, lane] = 1.0
+                if transfer:
+                    table[_ROW_TX, w, lane] = tx[w]
+                    table[_ROW_TY, w, lane] = ty[w]
         return table
 
     @njit(**opts)
     def run_phase(ids, ys, ts, hs, logs, steps, status, wheels, decel, mass, inertia, eps2,
                   rest_speed, rest_yaw, tol, max_steps, max_step, switch_speed, explicit_tol,
                   explicit):
-        """Carry the trajectories ``ids`` through one phase, up to LANES at a time: the explicit
+        """Carry the trajectories ``ids`` through one phase, LANES at a time: the explicit
         pair while above ``switch_speed`` (``explicit``), else the Rosenbrock scheme to rest.
         Per-trajectory state, read and written: ys (n, 8), time ts, step hs, controller memory
         logs, step count steps, status (0 moving, 1 at rest, 2 out of steps)."""
@@ -1274,34 +1279,32 @@ def _make_numba_kernel(transfer: bool):
         inv_rest_yaw = 1.0 / rest_yaw
         inv_tol = 1.0 / (explicit_tol if explicit else tol)
         order = _DP_ORDER if explicit else 3.0
-        width = max(1, min(LANES, ids.shape[0]))
-        table = new_table(width)
-        body = (a, b, locked, static, tx, ty)
-        y = np.zeros((8, width))
-        point = np.zeros((8, width))
-        stages = np.zeros((7, 8, width))
-        f = np.zeros((8, width))
-        jmat = np.zeros((9, width))
-        inv_m = np.zeros((9, width))
-        work = np.zeros((8, width))
-        g = np.zeros((7, 4, width))
-        cs0 = np.zeros((2, width))
-        cs = np.zeros((2, width))
-        h = np.full(width, 0.01)
-        t = np.zeros(width)
-        log_previous = np.zeros(width)
-        n_steps = np.zeros(width, dtype=np.int64)
-        inv_decel = np.ones(width)
-        ratio = np.zeros(width)
-        g0 = np.zeros(width)
-        lane_id = np.full(width, -1, dtype=np.int64)
-        known = np.zeros(width, dtype=np.int64)  # f(y) held in stages[0] (1) or stages[6] (2)
+        table = new_table(a, b, static, tx, ty)
+        y = np.zeros((8, LANES))
+        point = np.zeros((8, LANES))
+        stages = np.zeros((7, 8, LANES))
+        f = np.zeros((8, LANES))
+        jmat = np.zeros((9, LANES))
+        inv_m = np.zeros((9, LANES))
+        work = np.zeros((8, LANES))
+        g = np.zeros((7, 4, LANES))
+        cs0 = np.zeros((2, LANES))
+        cs = np.zeros((2, LANES))
+        h = np.full(LANES, 0.01)
+        t = np.zeros(LANES)
+        log_previous = np.zeros(LANES)
+        n_steps = np.zeros(LANES, dtype=np.int64)
+        inv_decel = np.ones(LANES)
+        ratio = np.zeros(LANES)
+        g0 = np.zeros(LANES)
+        lane_id = np.full(LANES, -1, dtype=np.int64)
+        known = np.zeros(LANES, dtype=np.int64)  # f(y) held in stages[0] (1) or stages[6] (2)
         y[0, :] = 1.0  # idle lanes: a harmless moving state
         cs0[0, :] = 1.0  # the cosine and sine of each lane's heading
         taken = 0
         while True:
             active = 0
-            for lane in range(width):  # retire finished trajectories, take new ones
+            for lane in range(LANES):  # retire finished trajectories, take new ones
                 i = lane_id[lane]
                 if i >= 0:
                     if explicit and np.sqrt(y[0, lane] ** 2 + y[1, lane] ** 2) <= switch_speed:
@@ -1341,11 +1344,11 @@ def _make_numba_kernel(transfer: bool):
                     break
             if active == 0:
                 break
-            for lane in range(width):
+            for lane in range(LANES):
                 g0[lane] = rest_measure(y, lane, inv_rest_speed, inv_rest_yaw)
             if explicit:  # Dormand-Prince 5(4), first same as last
                 first = 1
-                for lane in range(width):
+                for lane in range(LANES):
                     if known[lane] == 2:
                         for q in range(8):
                             stages[0, q, lane] = stages[6, q, lane]
@@ -1354,7 +1357,7 @@ def _make_numba_kernel(transfer: bool):
                 for st in range(first, 7):
                     stage_point(point, y, h, dp_a[st, :st], stages, True)
                     stage_heading(point, y, cs0, cs)
-                    derivative(point, cs, table, body, eps2, mass, inertia, False,
+                    derivative(point, cs, table, locked, eps2, mass, inertia, False,
                                stages[st], jmat, work, g)
                 error_ratio(dp_e, stages, h, y, inv_decel, inv_tol, ratio)
                 # the last stage point is the new solution
@@ -1362,9 +1365,9 @@ def _make_numba_kernel(transfer: bool):
                 for st in range(4):
                     stage_point(point, y, h, ros_a[st, :st], stages, True)
                     if st == 0:
-                        derivative(point, cs0, table, body, eps2, mass, inertia, True, f,
+                        derivative(point, cs0, table, locked, eps2, mass, inertia, True, f,
                                    jmat, work, g)
-                        for lane in range(width):  # (I - h gamma J)^-1
+                        for lane in range(LANES):  # (I - h gamma J)^-1
                             hg = h[lane] * gamma
                             m0 = 1.0 - hg * jmat[0, lane]
                             m1 = -hg * jmat[1, lane]
@@ -1390,10 +1393,10 @@ def _make_numba_kernel(transfer: bool):
                             inv_m[8, lane] = (m0 * m4 - m1 * m3) * idet
                     else:
                         stage_heading(point, y, cs0, cs)
-                        derivative(point, cs, table, body, eps2, mass, inertia, False, f,
+                        derivative(point, cs, table, locked, eps2, mass, inertia, False, f,
                                    jmat, work, g)
                     stage_point(point, f, h, ros_c[st, :st], stages, False)  # right-hand side
-                    for lane in range(width):
+                    for lane in range(LANES):
                         r0 = point[0, lane]
                         r1 = point[1, lane]
                         r2 = point[2, lane]
@@ -1404,12 +1407,12 @@ def _make_numba_kernel(transfer: bool):
                         stages[st, 2, lane] = gamma * (inv_m[6, lane] * r0 + inv_m[7, lane] * r1
                                                        + inv_m[8, lane] * r2)
                     for q in range(3, 8):
-                        for lane in range(width):
+                        for lane in range(LANES):
                             stages[st, q, lane] = gamma * point[q, lane]
                 error_ratio(ros_e, stages, h, y, inv_decel, inv_tol, ratio)
                 stage_point(point, y, h, ros_m, stages, True)  # the new solution
                 stage_heading(point, y, cs0, cs)
-            for lane in range(width):  # accept or reject, rest, next step size
+            for lane in range(LANES):  # accept or reject, rest, next step size
                 i = lane_id[lane]
                 if i < 0:
                     continue
@@ -1459,28 +1462,26 @@ def _make_numba_kernel(transfer: bool):
 
     @njit(**opts)
     def derivative_at(point, heading, i, wheels, mass, inertia, eps, jac):
-        """Test hook: ``derivative`` at stage points (8, lanes) whose headings turned from
-        ``heading`` (lanes,) by series or library, every lane with trajectory i's wheels.
-        Returns the state derivative (8, lanes) and the velocity Jacobian (9, lanes)."""
+        """Test hook: ``derivative`` at stage points (8, LANES) whose headings turned from
+        ``heading`` (LANES,) by series or library, every lane with trajectory i's wheels.
+        Returns the state derivative (8, LANES) and the velocity Jacobian (9, LANES)."""
         a, b, locked, mu, mu_long, mu_lat, kappa, lam, cos_steer, sin_steer, static, tx, \
             ty = wheels
-        width = point.shape[1]
-        table = new_table(width)
-        body = (a, b, locked, static, tx, ty)
-        for lane in range(width):
+        table = new_table(a, b, static, tx, ty)
+        for lane in range(LANES):
             fill_lane(table, lane, i, mu, mu_long, mu_lat, kappa, lam, cos_steer, sin_steer)
-        start = np.zeros((8, width))
-        cs0 = np.zeros((2, width))
-        cs = np.zeros((2, width))
-        for lane in range(width):
+        start = np.zeros((8, LANES))
+        cs0 = np.zeros((2, LANES))
+        cs = np.zeros((2, LANES))
+        for lane in range(LANES):
             start[3, lane] = heading[lane]
             cs0[0, lane] = math.cos(heading[lane])
             cs0[1, lane] = math.sin(heading[lane])
         stage_heading(point, start, cs0, cs)
-        k = np.zeros((8, width))
-        jmat = np.zeros((9, width))
-        derivative(point, cs, table, body, eps * eps, mass, inertia, jac, k, jmat,
-                   np.zeros((8, width)), np.zeros((7, 4, width)))
+        k = np.zeros((8, LANES))
+        jmat = np.zeros((9, LANES))
+        derivative(point, cs, table, locked, eps * eps, mass, inertia, jac, k, jmat,
+                   np.zeros((8, LANES)), np.zeros((7, 4, LANES)))
         return k, jmat
 
     return _CompiledKernel(run=kernel, derivative_at=derivative_at)

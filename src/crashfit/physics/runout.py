@@ -1307,9 +1307,9 @@ def _make_numba_kernel(transfer: bool):
             for lane in range(LANES):  # retire finished trajectories, take new ones
                 i = lane_id[lane]
                 if i >= 0:
-                    if explicit and np.sqrt(y[0, lane] ** 2 + y[1, lane] ** 2) <= switch_speed:
-                        pass
-                    elif status[i] == 0 and n_steps[lane] < max_steps:
+                    switching = explicit and np.sqrt(
+                        y[0, lane] ** 2 + y[1, lane] ** 2) <= switch_speed
+                    if not switching and status[i] == 0 and n_steps[lane] < max_steps:
                         active += 1
                         continue
                     for q in range(8):

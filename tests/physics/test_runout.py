@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, reject, settings
+from hypothesis import HealthCheck, example, given, reject, settings
 from hypothesis import strategies as st
 from runout_cases import LOCKED, MIDWAY, MIXED, ONE_LOCKED, SEDAN, batch, pose_errors
 
@@ -25,7 +25,7 @@ from crashfit.physics.runout import (
     wheel_loads,
     wheel_positions,
 )
-from crashfit.physics.runout.control import error_norm
+from crashfit.physics.runout.control import REST_TIME_RESOLUTION, error_norm
 from crashfit.physics.runout.dynamics import turn_by_series
 from crashfit.physics.runout.model import prepare
 from crashfit.physics.vehicle import Vehicle
@@ -171,6 +171,41 @@ def test_velocity_jacobian_matches_finite_differences():
 # ------------------------------------------------------------------------- known answers
 
 
+def sliding_rest(speed, decel, conditions):
+    """Rest time and distance of a straight slide under the regularised law
+    dv/dt = -a v / sqrt(v^2 + eps^2) (every wheel's force along the slip, loads summing to
+    m g), from ``speed`` down to the rest speed v_r:
+    t = [sqrt(v^2 + eps^2) - eps ln((eps + sqrt(v^2 + eps^2)) / v)]_{v_r}^{v_0} / a and
+    d = [v sqrt(v^2 + eps^2) + eps^2 ln(v + sqrt(v^2 + eps^2))]_{v_r}^{v_0} / (2 a).
+    As eps -> 0 they are Coulomb's v_0 / a and v_0^2 / (2 a)."""
+    eps, rest = conditions.slip_speed_width, conditions.rest_speed
+
+    def time(v):
+        root = math.hypot(v, eps)
+        return root - eps * math.log((eps + root) / v)
+
+    def distance(v):
+        root = math.hypot(v, eps)
+        return 0.5 * (v * root + eps * eps * math.log(v + root))
+
+    return (time(speed) - time(rest)) / decel, (distance(speed) - distance(rest)) / decel
+
+
+def rest_time_bound(tolerance, decel, conditions):
+    """How late or early a kernel may put the rest time of a straight slide (s).
+
+    The crossing itself is located to ``REST_TIME_RESOLUTION``; what is left is the velocity
+    error the integrator carries to it. The error norm admits a velocity error of tolerance /
+    0.25 s in a step (its floor on the time still to run), and at the crossing the slide
+    decelerates at a v_r / sqrt(v_r^2 + eps^2) (a / sqrt(5) at the defaults), so one step's
+    admitted error moves the crossing by tolerance sqrt(5) / (0.25 s a). At the compiled
+    kernel's default that is 0.18-0.61 ms for mu from 1 to 0.3 (measured: at most 0.04 ms);
+    a rest time interpolated linearly in the step that reached rest was up to 8 ms late."""
+    eps, rest = conditions.slip_speed_width, conditions.rest_speed
+    slowing = decel * rest / math.hypot(rest, eps)
+    return (tolerance / 0.25) / slowing + REST_TIME_RESOLUTION
+
+
 @FAST
 @given(speed=st.floats(3.0, 30.0), direction=st.floats(-math.pi, math.pi),
        heading=st.floats(-math.pi, math.pi), mu=st.floats(0.3, 1.0))
@@ -181,16 +216,58 @@ def test_all_locked_straight_skid_distance_and_time(speed, direction, heading, m
     distance = speed**2 / (2 * mu * GRAVITY)
     assert res.reached_rest
     assert res.distance == pytest.approx(distance, rel=5e-3)
-    # Coulomb friction never stops a car sooner than v/(mu g); the regularised law near rest
-    # decays exponentially (time constant eps/(mu g), a few ms) while the rest time is
-    # interpolated linearly within the last step, so it may come up to about 10 ms late
-    stop_time = speed / (mu * GRAVITY)
-    assert stop_time * (1 - 5e-3) <= res.time_to_rest <= stop_time * (1 + 5e-3) + 0.01
+    # Coulomb friction never stops a car sooner than v/(mu g); the regularised law stops it
+    # later by at most 0.0065 / (mu g) s (sliding_rest), located to rest_time_bound
+    stop_time, _ = sliding_rest(speed, mu * GRAVITY, conditions)
+    bound = rest_time_bound(runout.default_tolerance(), mu * GRAVITY, conditions)
+    assert speed / (mu * GRAVITY) <= stop_time <= (speed + 0.0066) / (mu * GRAVITY)
+    assert abs(res.time_to_rest - stop_time) <= bound
     travelled = res.rest_pose[:2] - np.array([1.0, -2.0])
     assert np.linalg.norm(travelled) == pytest.approx(distance, rel=5e-3)
     # along the initial velocity, without turning
     assert abs(travelled[0] * vel[1] - travelled[1] * vel[0]) / speed < 1e-3
     assert abs(res.rotation) < 1e-6
+
+
+BACKENDS = [pytest.param("numba", marks=pytest.mark.skipif(not runout.HAVE_NUMBA,
+                                                             reason="numba not installed")),
+            "numpy"]
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+@settings(max_examples=10, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(speed=st.floats(0.05, 30.0), mu=st.floats(0.3, 1.0), rolling=st.booleans(),
+       direction=st.floats(-math.pi, math.pi))
+@example(speed=5.19, mu=0.574, rolling=False, direction=0.3)  # was 6-8 ms late
+def test_straight_slide_rest_time_and_distance_match_the_closed_form(backend, speed, mu,
+                                                                      rolling, direction):
+    """A straight skid on four locked wheels (a = mu g), or a straight coast on four rolling
+    ones (a = f_r g; the rolling law along the wheel is the same regularised law): rest time
+    and distance of sliding_rest, the time to rest_time_bound, the distance and the rest
+    position to the tolerance; the solve_ivp reference gives the same to its own accuracy."""
+    f_r = 0.015
+    conditions = RunoutConditions(friction=mu, wheel_states="rolling" if rolling else "locked",
+                                  rolling_resistance=f_r)
+    decel = (f_r if rolling else mu) * GRAVITY
+    if rolling and speed > 8.0:
+        reject()  # a coast from v runs v^2 / (2 f_r g): keep the reference affordable
+    tolerance = runout.default_tolerance(backend)
+    heading = direction if rolling else direction + 0.4  # rolling wheels roll along the path
+    unit = np.array([math.cos(direction), math.sin(direction)])
+    start = np.array([1.0, -2.0, heading])
+    res = simulate_runout(SEDAN, start, speed * unit, 0.0, conditions, backend=backend)
+    stop_time, distance = sliding_rest(speed, decel, conditions)
+    assert res.reached_rest
+    assert abs(res.time_to_rest - stop_time) <= rest_time_bound(tolerance, decel, conditions)
+    assert res.distance == pytest.approx(distance, abs=tolerance)
+    assert np.allclose(res.rest_pose[:2], start[:2] + distance * unit, atol=tolerance)
+    assert abs(res.rotation) < 1e-6
+    ref = simulate_runout_reference(SEDAN, start, speed * unit, 0.0, conditions)
+    assert ref.time_to_rest == pytest.approx(stop_time, abs=1e-6)
+    assert ref.distance == pytest.approx(distance, abs=1e-6)
+    assert abs(res.time_to_rest - ref.time_to_rest) <= rest_time_bound(tolerance, decel,
+                                                                       conditions)
+    assert np.allclose(res.rest_pose, ref.rest_pose, atol=tolerance)
 
 
 @pytest.mark.parametrize("yaw_rate", [-6.0, -2.5, 1.0, 4.0])

@@ -19,7 +19,18 @@ from numba.extending import overload, register_jitable
 
 from crashfit.physics import tires
 from crashfit.physics.runout import control, dynamics, loads
-from crashfit.physics.runout.control import error_norm, rest_measure
+from crashfit.physics.runout.control import (
+    REST_LOCATION_TRIES,
+    REST_TIME_RESOLUTION,
+    error_norm,
+    first_rest_fraction,
+    next_rest_fraction,
+    rest_clock,
+    rest_clock_rate,
+    rest_measure,
+    rest_measure_rate,
+    rest_step_limit,
+)
 from crashfit.physics.runout.dynamics import (
     SERIES_TURN_LIMIT,
     accelerations,
@@ -53,7 +64,10 @@ _INLINE = dict(_OPTIONS, inline="always")
 # the shared plain-arithmetic functions, inlined wherever the kernel calls them
 for _function in (tires.locked_force, tires.rolling_force, tires.rolling_wheel_force,
                   tires.to_wheel_frame, tires.to_body_frame, control.error_norm,
-                  control.rest_measure, dynamics.body_velocity, dynamics.contact_slip,
+                  control.rest_measure, control.rest_measure_rate, control.rest_clock,
+                  control.rest_clock_rate, control.first_rest_fraction,
+                  control.next_rest_fraction, control.rest_step_limit,
+                  dynamics.body_velocity, dynamics.contact_slip,
                   dynamics.accelerations, dynamics.contact_jacobian, dynamics.global_jacobian,
                   dynamics.implicit_inverse, dynamics.turn_by_series,
                   loads.consistent_acceleration):
@@ -65,6 +79,18 @@ for _function in (tires.locked_force, tires.rolling_force, tires.rolling_wheel_f
 def _larger(a, b):
     """``control.larger`` on scalars in compiled code: the builtin max."""
     return lambda a, b: max(a, b)
+
+
+@overload(control.smaller, inline="always")
+def _smaller(a, b):
+    """``control.smaller`` on scalars in compiled code: the builtin min."""
+    return lambda a, b: min(a, b)
+
+
+@overload(control.choose, inline="always")
+def _choose(condition, a, b):
+    """``control.choose`` on scalars in compiled code: the conditional expression."""
+    return lambda condition, a, b: a if condition else b
 
 
 #: Rows of the wheel table (row, wheel, lane).
@@ -337,6 +363,19 @@ def _run_phase(ids, ys, ts, hs, logs, steps, status, wheels, decel, mass, inerti
     g0 = np.zeros(LANES)
     lane_id = np.full(LANES, -1, dtype=np.int64)
     known = np.zeros(LANES, dtype=np.int64)  # f(y) held in stages[0] (1) or stages[6] (2)
+    # locating the rest crossing within a step that reached rest: trial steps of a fraction
+    # theta of its length span from its start, on the rest clock (control.rest_clock)
+    locating = np.zeros(LANES, dtype=np.bool_)
+    measure_rate = np.zeros(LANES)
+    span = np.zeros(LANES)
+    theta = np.zeros(LANES)
+    theta_a = np.zeros(LANES)
+    clock_a = np.zeros(LANES)
+    theta_lo = np.zeros(LANES)
+    theta_hi = np.ones(LANES)
+    tries = np.zeros(LANES, dtype=np.int64)
+    eps = np.sqrt(eps2)
+    clock_rest = rest_clock(0.0, rest_speed, eps)
     y[0, :] = 1.0  # idle lanes: a harmless moving state
     cs0[0, :] = 1.0  # the cosine and sine of each lane's heading
     taken = 0
@@ -373,6 +412,7 @@ def _run_phase(ids, ys, ts, hs, logs, steps, status, wheels, decel, mass, inerti
                 log_previous[lane] = logs[i]
                 n_steps[lane] = steps[i]
                 known[lane] = 0
+                locating[lane] = False
                 cs0[0, lane] = math.cos(y[3, lane])
                 cs0[1, lane] = math.sin(y[3, lane])
                 inv_decel[lane] = 1.0 / decel[i if decel.shape[0] > 1 else 0]
@@ -406,6 +446,14 @@ def _run_phase(ids, ys, ts, hs, logs, steps, status, wheels, decel, mass, inerti
                 if st == 0:
                     _derivative(point, cs0, table, locked, eps2, mass, inertia, True, transfer,
                                 f, jmat, work, g)
+                    for lane in range(LANES):
+                        measure_rate[lane] = rest_measure_rate(
+                            y[0, lane], y[1, lane], y[2, lane], f[0, lane], f[1, lane],
+                            f[2, lane], inv_rest_speed, inv_rest_yaw)
+                        if not locating[lane]:  # no long step into the exponential regime
+                            h[lane] = min(h[lane], rest_step_limit(
+                                g0[lane], rest_clock_rate(g0[lane], measure_rate[lane],
+                                                          rest_speed, eps), rest_speed, eps))
                     for lane in range(LANES):  # (I - h gamma J)^-1
                         (inv_m[0, lane], inv_m[1, lane], inv_m[2, lane], inv_m[3, lane],
                          inv_m[4, lane], inv_m[5, lane], inv_m[6, lane], inv_m[7, lane],
@@ -438,8 +486,58 @@ def _run_phase(ids, ys, ts, hs, logs, steps, status, wheels, decel, mass, inerti
             i = lane_id[lane]
             if i < 0:
                 continue
-            accept = ratio[lane] <= 1.0
             n_steps[lane] += 1
+            g1 = rest_measure(point[0, lane], point[1, lane], point[2, lane], inv_rest_speed,
+                              inv_rest_yaw)
+            if locating[lane]:  # a trial step towards the rest crossing
+                clock = rest_clock(g1, rest_speed, eps)
+                if g1 <= 0.0:
+                    theta_hi[lane] = theta[lane]
+                else:
+                    theta_lo[lane] = theta[lane]
+                following = next_rest_fraction(theta_a[lane], clock_a[lane], theta[lane],
+                                               clock, clock_rest, theta_lo[lane],
+                                               theta_hi[lane])
+                tries[lane] += 1
+                if (abs(following - theta[lane]) * span[lane] <= REST_TIME_RESOLUTION
+                        or tries[lane] >= REST_LOCATION_TRIES):
+                    for q in range(8):
+                        y[q, lane] = point[q, lane]
+                    cs0[0, lane] = cs[0, lane]
+                    cs0[1, lane] = cs[1, lane]
+                    t[lane] += following * span[lane]
+                    h[lane] = span[lane]
+                    locating[lane] = False
+                    status[i] = 1
+                else:
+                    theta_a[lane] = theta[lane]
+                    clock_a[lane] = clock
+                    theta[lane] = following
+                    h[lane] = following * span[lane]
+                continue
+            accept = ratio[lane] <= 1.0
+            if accept and g1 <= 0.0:
+                if explicit:  # rest is located by the Rosenbrock phase: a shorter step
+                    known[lane] = 1
+                    h[lane] *= 0.5
+                    continue
+                linear = min(max(g0[lane] / max(g0[lane] - g1, 1e-300), 0.0), 1.0)
+                if h[lane] > REST_TIME_RESOLUTION:  # locate the crossing by trial steps
+                    clock0 = rest_clock(g0[lane], rest_speed, eps)
+                    theta[lane] = first_rest_fraction(
+                        clock0, rest_clock_rate(g0[lane], measure_rate[lane], rest_speed, eps),
+                        clock_rest, h[lane], linear)
+                    span[lane] = h[lane]
+                    theta_a[lane] = 0.0
+                    clock_a[lane] = clock0
+                    theta_lo[lane] = 0.0
+                    theta_hi[lane] = 1.0
+                    tries[lane] = 0
+                    locating[lane] = True
+                    h[lane] = theta[lane] * span[lane]
+                    continue
+                t[lane] += (linear - 1.0) * h[lane]  # a step within the resolution
+                status[i] = 1
             if explicit:
                 known[lane] = 2 if accept else 1
             if accept:  # (point and its heading's cos, sin: the new solution)
@@ -448,12 +546,6 @@ def _run_phase(ids, ys, ts, hs, logs, steps, status, wheels, decel, mass, inerti
                 cs0[0, lane] = cs[0, lane]
                 cs0[1, lane] = cs[1, lane]
                 t[lane] += h[lane]
-                g1 = rest_measure(y[0, lane], y[1, lane], y[2, lane], inv_rest_speed,
-                                  inv_rest_yaw)
-                if g1 <= 0.0:  # rest time by linear interpolation of the rest measure
-                    theta = min(max(g0[lane] / max(g0[lane] - g1, 1e-300), 0.0), 1.0)
-                    t[lane] += (theta - 1.0) * h[lane]
-                    status[i] = 1
             h[lane], log_previous[lane] = _next_step(h[lane], ratio[lane], accept,
                                                      log_previous[lane], order, max_step)
 

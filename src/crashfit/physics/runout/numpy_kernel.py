@@ -12,7 +12,18 @@ from typing import NamedTuple
 import numpy as np
 
 from crashfit.physics import tires
-from crashfit.physics.runout.control import error_norm, rest_measure
+from crashfit.physics.runout.control import (
+    REST_LOCATION_TRIES,
+    REST_TIME_RESOLUTION,
+    error_norm,
+    first_rest_fraction,
+    next_rest_fraction,
+    rest_clock,
+    rest_clock_rate,
+    rest_measure,
+    rest_measure_rate,
+    rest_step_limit,
+)
 from crashfit.physics.runout.dynamics import (
     accelerations,
     body_velocity,
@@ -169,9 +180,10 @@ def derivatives(state, wheels: Wheels, sample, jac=False):
     return deriv, global_jacobian(*jf, c, s, inv_mass, inv_inertia)
 
 
-def rosenbrock_step(y, h, wheels, sample):
-    """One ROS34PW2 step for every trajectory. y: (8, n). Returns (y_new, error (6, n))."""
-    f0, jac = derivatives(y, wheels, sample, jac=True)
+def rosenbrock_step(y, h, wheels, sample, start=None):
+    """One ROS34PW2 step for every trajectory. y: (8, n); ``start`` the derivative and
+    Jacobian at y if known. Returns (y_new, error (6, n))."""
+    f0, jac = derivatives(y, wheels, sample, jac=True) if start is None else start
     mi = implicit_inverse(h * GAMMA_DIAG, *jac)
     g = GAMMA_DIAG
     stages = np.empty((ROS_STAGES,) + y.shape)
@@ -244,14 +256,20 @@ def run(model: Model, y0, rest_speed, rest_yaw_rate, tolerance, max_steps, max_s
         if index.size == 0 or steps >= max_steps:
             break
         steps += 1
-        y_new, err = rosenbrock_step(y, h, wheels, sample)
+        start = derivatives(y, wheels, sample, jac=True)
+        g0 = measure(y)
+        with np.errstate(divide="ignore", invalid="ignore"):  # no long step into the tail
+            h = np.minimum(h, rest_step_limit(g0, rest_clock_rate(g0, rest_measure_rate(
+                y[0], y[1], y[2], start[0][0], start[0][1], start[0][2], inv_rest_speed,
+                inv_rest_yaw), rest_speed, model.eps), rest_speed, model.eps))
+        y_new, err = rosenbrock_step(y, h, wheels, sample, start)
         speed = np.sqrt(y[0] * y[0] + y[1] * y[1])
         ratio = error_norm(*err, speed, sample["inv_decel"][0]) * inv_tol
         ok = ratio <= 1.0
         ok &= np.isfinite(ratio)
         factor = np.clip(0.9 * np.where(ratio > 0, ratio, 1e-12) ** (-1.0 / 3.0), 0.2, 4.0)
         factor = np.where(np.isfinite(factor), factor, 0.2)
-        g0 = measure(y)
+        y_start, t_start = y, t
         if ok.all():
             y = y_new
             t = t + h
@@ -261,9 +279,18 @@ def run(model: Model, y0, rest_speed, rest_yaw_rate, tolerance, max_steps, max_s
         g1 = measure(y)
         done = ok & (g1 <= 0.0)
         if done.any():
-            # time of rest: the rest measure crossing, interpolated linearly within the step
+            # time of rest: the rest measure crossing, interpolated linearly within a step
+            # of at most REST_TIME_RESOLUTION, else located by trial steps (locate_rest)
             theta = np.clip(g0 / np.maximum(g0 - g1, 1e-300), 0.0, 1.0)
-            t = np.where(done, t - h + theta * h, t)
+            k = np.flatnonzero(done & (h > REST_TIME_RESOLUTION))
+            if k.size:
+                part = {key: (arr[:, k] if arr.shape[-1] > 1 else arr)
+                        for key, arr in sample.items()}
+                theta[k], rest_state = locate_rest(y_start[:, k], h[k], g0[k], theta[k],
+                                                   wheels, part, rest_speed, rest_yaw_rate)
+                y = y.copy()
+                y[:, k] = rest_state
+            t = np.where(done, t_start + theta * h, t)
         if record_path:
             records.append((index[ok], t[ok], y[4][ok], y[5][ok], y[3][ok]))
         h = np.minimum(h * factor, max_step)
@@ -273,6 +300,47 @@ def run(model: Model, y0, rest_speed, rest_yaw_rate, tolerance, max_steps, max_s
         out_time[index] = t
     path = _assemble_path(records, n, out_state, out_time) if record_path else None
     return out_state, out_time, out_rest, path
+
+
+def locate_rest(y0, span, g0, linear, wheels: Wheels, sample, rest_speed, rest_yaw_rate):
+    """The rest crossing within steps of length ``span`` from y0 (8, n) (rest measure g0 at
+    the start) that reached rest: (fraction of the step, state there (8, n)).
+
+    A long step's end state says little about when rest came: near rest the regularised slip
+    law decays exponentially (time constant eps / (mu g)), which a long stiffly accurate step
+    damps to nothing. The crossing is found by trial steps from the start on the rest clock
+    (``control.rest_clock``, linear in time under the sliding law): a Newton step from the
+    start's derivative, then secants through the trials inside the bracket they leave, to
+    ``REST_TIME_RESOLUTION``. The compiled kernel runs the same iteration lane by lane."""
+    eps = wheels.model.eps
+    inv_rest_speed, inv_rest_yaw = 1.0 / rest_speed, 1.0 / rest_yaw_rate
+    deriv, _ = derivatives(y0, wheels, sample)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        clock_a = rest_clock(g0, rest_speed, eps)
+        clock_rest = rest_clock(0.0, rest_speed, eps)
+        rate = rest_clock_rate(g0, rest_measure_rate(y0[0], y0[1], y0[2], deriv[0], deriv[1],
+                                                     deriv[2], inv_rest_speed, inv_rest_yaw),
+                               rest_speed, eps)
+        theta = first_rest_fraction(clock_a, rate, clock_rest, span, linear)
+        theta_a = np.zeros_like(theta)
+        lo, hi = np.zeros_like(theta), np.ones_like(theta)
+        fraction, state = theta.copy(), y0.copy()
+        pending = np.ones(theta.shape, dtype=bool)
+        for _ in range(REST_LOCATION_TRIES):
+            trial, _ = rosenbrock_step(y0, theta * span, wheels, sample)
+            g = rest_measure(trial[0], trial[1], trial[2], inv_rest_speed, inv_rest_yaw)
+            clock = rest_clock(g, rest_speed, eps)
+            below = g <= 0.0
+            lo = np.where(below, lo, theta)
+            hi = np.where(below, theta, hi)
+            following = next_rest_fraction(theta_a, clock_a, theta, clock, clock_rest, lo, hi)
+            state[:, pending] = trial[:, pending]
+            fraction[pending] = following[pending]
+            pending &= np.abs(following - theta) * span > REST_TIME_RESOLUTION
+            if not pending.any():
+                break
+            theta_a, clock_a, theta = theta, clock, following
+    return fraction, state
 
 
 def _assemble_path(records, n, out_state, out_time):

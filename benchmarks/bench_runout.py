@@ -7,7 +7,11 @@ rate of ``simulate_runout_reference`` measured in the same run, the ratio, and t
 position and heading differences between the batch and the reference over the reference subset.
 
     python benchmarks/bench_runout.py [--n 10000] [--small 16,64] [--n-ref 20] [--tolerance T]
-                                      [--backend B]
+                                      [--backend B] [--baseline REF] [--json PATH]
+
+``--baseline main`` first runs the same measurements on the package of another commit (a
+temporary git worktree of it, its compiled kernel cached under ~/.cache/crashfit-bench), then
+on this one, and prints the ratios of the rates: old against new in one invocation.
 
 After the first calls (which fill a cold cache) it times a command's overhead before its
 first run-out in a fresh process: the wall time from the interpreter's start to the end of a
@@ -22,7 +26,9 @@ import json
 import os
 import subprocess
 import sys
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -67,8 +73,77 @@ def main(argv=None):
     parser.add_argument("--tolerance", type=float, default=None,
                         help="integrator tolerance (m); default: runout.default_tolerance")
     parser.add_argument("--backend", default="auto", choices=("auto", "numpy", "numba"))
+    parser.add_argument("--baseline", default=None,
+                        help="a git commit or branch to measure first, in the same run")
+    parser.add_argument("--json", default=None, help="write the rates to this file")
     args = parser.parse_args(argv)
+    baseline = None
+    if args.baseline:
+        passed = list(argv if argv is not None else sys.argv[1:])
+        baseline = run_on_commit(args.baseline, __file__, strip_option(passed, "--baseline"))
+    results = measure(args)
+    if args.json:
+        Path(args.json).write_text(json.dumps(results))
+    if baseline is not None:
+        print(f"\nrates of this tree against {args.baseline} ({baseline['commit'][:10]}), "
+              f"measured in this run (trajectories/s: {args.baseline} -> this tree, ratio)")
+        for name, rates in results["rates"].items():
+            old = baseline["rates"].get(name, {})
+            print(f"  {name}")
+            for key, rate in rates.items():
+                if key in old:
+                    print(f"    {key:<16s} {old[key]:10.0f} -> {rate:10.0f}  "
+                          f"x{rate / old[key]:.2f}")
 
+
+def strip_option(words, option):
+    """``words`` without ``option`` and its value (``--option value`` or ``--option=value``)."""
+    out, skip = [], False
+    for word in words:
+        if skip:
+            skip = False
+        elif word == option:
+            skip = True
+        elif not word.startswith(option + "="):
+            out.append(word)
+    return out
+
+
+def run_on_commit(commit, script, words):
+    """Run ``script`` with ``words`` (and ``--json``) on the package of ``commit``, checked
+    out into a temporary git worktree, with its compiled kernel cached in
+    ~/.cache/crashfit-bench/<commit>; returns the script's JSON, and the commit."""
+    root = Path(script).resolve().parents[1]
+    sha = subprocess.run(["git", "-C", str(root), "rev-parse", commit], capture_output=True,
+                         text=True, check=True).stdout.strip()
+    cache = Path.home() / ".cache" / "crashfit-bench" / sha
+    cache.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory() as scratch:
+        tree = Path(scratch) / "tree"
+        subprocess.run(["git", "-C", str(root), "worktree", "add", "--detach", "--quiet",
+                        str(tree), sha], check=True)
+        try:
+            out = Path(scratch) / "rates.json"
+            env = dict(os.environ, PYTHONPATH=str(tree / "src"), NUMBA_CACHE_DIR=str(cache))
+            print(f"--- {commit} ({sha[:10]}), this script on its package")
+            sys.stdout.flush()
+            subprocess.run([sys.executable, str(Path(script).resolve()), *words, "--json",
+                            str(out)], env=env, check=True)
+            result = json.loads(out.read_text())
+        finally:
+            subprocess.run(["git", "-C", str(root), "worktree", "remove", "--force",
+                            str(tree)], check=False)
+    print("--- this tree")
+    result["commit"] = sha
+    return result
+
+
+def measure(args) -> dict:
+    """The benchmark proper: prints as it goes; returns the rates (trajectories/s) per
+    scenario, and the package it measured."""
+    import crashfit
+
+    results = {"package": str(Path(crashfit.__file__).parent), "rates": {}}
     pose, velocity, yaw = separation_states(args.n)
     small = [int(size) for size in args.small.split(",") if size]
     compiled = runout.HAVE_NUMBA and args.backend != "numpy"
@@ -122,6 +197,11 @@ def main(argv=None):
               f"(median {np.median(pos_err) * 100:.4f})")
         print(f"  max |rest heading| diff:   {head_err.max():10.4f} deg")
         print(f"  max |energy/KE - 1|:       {energy.max():10.2e}")
+        rates = {f"batch {args.n}": fast_rate}
+        rates.update({f"batches of {size}": rate
+                      for size, rate in zip(small, small_rates, strict=True)})
+        results["rates"][name] = rates
+    return results
 
 
 _FRESH = """

@@ -11,7 +11,16 @@ It prints, per case, the error of the posterior-mean delta-V of both vehicles (%
 the posterior median of log E_L and the effective sample size, and per variant the median
 absolute error over the vehicles.
 
+The "loguniform speeds" variants keep the Campbell prior and give every unknown impact speed
+the prior loguniform(0.5, 40) m/s instead of the case's: independent log-uniform speeds are
+flat along the overall speed scale, and E_L scales as its square at fixed restitution and
+geometry, so log E_L is then nearly flat (no tilt to divide out) within the bounds. Bounds,
+chosen before this benchmark was run: 40 m/s is the upper bound the cases already have
+(144 km/h, above every staged test); 0.5 m/s (1.8 km/h, about 1 mph) is the slowest speed at
+which a car counts as moving, below walking pace and an automatic's idle creep.
+
     python benchmarks/speed_prior_tilt.py [--scenario departure] [--draws 400000]
+        [--variants fixed,campbell,loguniform]
 """
 
 from __future__ import annotations
@@ -24,10 +33,13 @@ import numpy as np
 
 from crashfit.case import load_case
 from crashfit.case.bundled import bundled_cases
+from crashfit.case.priors import Prior
 from crashfit.inference.forward import ForwardModel
 from crashfit.inference.likelihood import Posterior
 
-VARIANTS = ("fixed", "fixed, tilt removed", "campbell", "campbell, tilt removed")
+FAMILIES = ("fixed", "campbell", "loguniform speeds")
+#: bounds of the log-uniform speed prior (m/s), set before any run: see the module docstring
+LOGUNIFORM_SPEEDS = (0.5, 40.0)
 
 
 def fixed_stiffness(case):
@@ -44,6 +56,21 @@ def fixed_stiffness(case):
         vehicles.append(dataclasses.replace(
             vehicle, crush=dataclasses.replace(vehicle.crush, campbell=None)))
     return dataclasses.replace(case, inputs=inputs, vehicles=tuple(vehicles))
+
+
+def loguniform_speeds(case, bounds=LOGUNIFORM_SPEEDS):
+    """``case`` with every unknown impact speed given the prior loguniform(*bounds)."""
+    speeds = {name: Prior("loguniform", bounds) for name in case.unknowns()
+              if name.startswith("speed_")}
+    return case.with_values(**speeds)
+
+
+def family_case(base, family):
+    if family == "fixed":
+        return fixed_stiffness(base)
+    if family == "loguniform speeds":
+        return loguniform_speeds(base)
+    return base
 
 
 def weighted_median(x, w):
@@ -89,8 +116,11 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scenario", default="departure")
     parser.add_argument("--draws", type=int, default=400000)
+    parser.add_argument("--variants", default="fixed,campbell,loguniform",
+                        help="comma-separated families: fixed, campbell, loguniform")
     args = parser.parse_args(argv)
-    errors = {name: [] for name in VARIANTS}
+    families = [f for f in FAMILIES if f.split()[0] in args.variants.split(",")]
+    errors = {name: [] for f in families for name in (f, f"{f}, tilt removed")}
     for path in bundled_cases():
         base = load_case(path)
         if not base.truth or args.scenario not in base.scenarios:
@@ -98,7 +128,8 @@ def main(argv=None):
         base = base.with_scenario(args.scenario)
         measured = np.array([base.truth["delta_v_1"], base.truth["delta_v_2"]])
         cells = []
-        for label, case in (("fixed", fixed_stiffness(base)), ("campbell", base)):
+        for label in families:
+            case = family_case(base, label)
             log_l, log_l_without, delta_v, log_energy = importance_draws(case, args.draws)
             plain, flat = variant_weights(log_l, log_l_without, log_energy)
             for name, w in ((label, plain), (f"{label}, tilt removed", flat)):

@@ -38,6 +38,10 @@ BAD_VALUES = [
     {"uniform": [0, 1], "normal": [0, 1]}, {"zz_typo": 1}, "LF", ["LF", "XX"],
     {"LF": 0.5}, {"LF": 2}, {"QQ": 1}, datetime.date(2020, 1, 1), datetime.time(12, 30),
     {"lognormal": [1, 1e308]}, {"uniform": [0, 1e308]}, {"normal": [1e308, 1e308]},
+    {"loguniform": [0, 40]}, {"loguniform": [-1, 40]}, {"loguniform": [40, 0.5]},
+    {"loguniform": [0.5, 0.5]}, {"loguniform": [0.5]}, {"loguniform": [0.5, math.inf]},
+    {"loguniform": ["1.8 km/h", "144 km/h"]}, {"loguniform": ["1 mph", "2 kg"]},
+    {"loguniform": [0.5, 40]}, {"loguniform": [5e-324, 1e308]},
 ]
 
 
@@ -52,7 +56,8 @@ def _nested(depth: int, leaf, as_dict: bool):
 HOSTILE_VALUES = [
     "1 km**400", "1 t**400", "1 m**-400", "1 N/km**400", "5 m**400/s**400", "1 km**400/km**400",
     "1 " + "m*" * 200 + "m", 1e-316, -1e-316, 5e-324, 2.2250738585072014e-308, "1e-316 m",
-    {"uniform": [1e-316, 5e-324]}, {"lognormal": [1e-316, 0.1]}, {"uniform": ["0 m", "1 km**400"]},
+    {"uniform": [1e-316, 5e-324]}, {"lognormal": [1e-316, 0.1]},
+    {"loguniform": [1e-316, 1e-300]}, {"uniform": ["0 m", "1 km**400"]},
     10 ** 400, -(10 ** 400), 10 ** 4000, "9" * 400, "9" * 5000 + " kg",
     _nested(60, 1, as_dict=False), _nested(60, 1, as_dict=True), _nested(200, [], as_dict=False),
     "4.5 \u202em", "\u202e30 mph", "30 mph\x00", "30\nmph",

@@ -336,3 +336,21 @@ def test_runout_front_steer_is_an_input_within_the_steer_limit():
            "total steer reaches 100 deg, expected within 89 deg" in message
     assert "prior normal(0, 0.0872665) has support [-inf, inf]" in _error(
         EXPLICIT, 'locked = ["LF", "RF"]', 'front_steer = { normal = [0, 5] }')
+
+
+def test_loguniform_prior_with_units():
+    case = _load(EXPLICIT, 'speed = { uniform = ["0 mph", "60 mph"] }',
+                 'speed = { loguniform = ["1.8 km/h", "144 km/h"] }')
+    assert case.inputs["speed_1"] == Prior("loguniform", (0.5, 40.0))
+    assert case.inputs["speed_1"].support == pytest.approx((0.5, 40.0))
+
+
+@pytest.mark.parametrize(("prior", "fragment"), [
+    ("{ loguniform = [0, 40] }", "loguniform needs lo > 0"),
+    ("{ loguniform = [40, 1] }", "loguniform needs lo < hi"),
+    ('{ loguniform = ["1 mph", "2 kg"] }', "loguniform hi"),
+    ("{ loguniform = [1] }", "loguniform takes a list of 2 parameters [lo, hi]"),
+])
+def test_bad_loguniform_is_one_line_naming_the_field(prior, fragment):
+    message = _error(EXPLICIT, 'speed = { uniform = ["0 mph", "60 mph"] }', f"speed = {prior}")
+    assert "vehicles.1.approach.speed" in message and fragment in message, message

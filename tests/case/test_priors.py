@@ -17,6 +17,8 @@ PRIORS = [
     Prior("truncnormal", (0.0, 1.0, 3.0, math.inf)),
     Prior("truncnormal", (0.0, 1.0, -math.inf, math.inf)),
     Prior("lognormal", (4700.0, 0.2)),
+    Prior("loguniform", (0.5, 40.0)),
+    Prior("loguniform", (1e-3, 1e3)),
 ]
 
 
@@ -28,6 +30,8 @@ def _scipy(prior):
         return stats.norm(p[0], p[1])
     if prior.kind == "truncnormal":
         return stats.truncnorm((p[2] - p[0]) / p[1], (p[3] - p[0]) / p[1], p[0], p[1])
+    if prior.kind == "loguniform":
+        return stats.loguniform(p[0], p[1])
     return stats.lognorm(p[1], scale=p[0])
 
 
@@ -103,6 +107,12 @@ def test_scaled_is_the_distribution_of_the_scaled_variable(prior, factor):
     ("truncnormal", (0.0, 1e-3, 1e3, 1e3 + 1), "no probability mass"),
     ("lognormal", (0.0, 0.2), "median > 0"),
     ("lognormal", (1.0, 0.0), "sd_log > 0"),
+    ("loguniform", (0.0, 40.0), "lo > 0"),
+    ("loguniform", (-1.0, 40.0), "lo > 0"),
+    ("loguniform", (40.0, 0.5), "lo < hi"),
+    ("loguniform", (0.5, 0.5), "lo < hi"),
+    ("loguniform", (0.5, math.inf), "finite"),
+    ("loguniform", (0.5,), "takes 2 parameters"),
     ("normal", (1.0,), "takes 2 parameters"),
     ("beta", (1.0, 1.0), "unknown prior kind"),
     ("normal", ("a", 1.0), "must be numbers"),
@@ -115,3 +125,40 @@ def test_bad_parameters(kind, params, fragment):
 def test_scaled_refuses_non_positive_factor():
     with pytest.raises(ValueError, match="> 0"):
         Prior("normal", (1.0, 1.0)).scaled(-1.0)
+
+
+@pytest.mark.parametrize("prior", [p for p in PRIORS if p.kind != "normal"], ids=str)
+def test_ppf_inverts_the_cdf(prior):
+    """ppf(F(x)) = x, with F the integral of the density from the lower end of the support."""
+    lo = max(prior.support[0], float(prior.ppf(np.array(1e-12))))
+    x = prior.ppf(np.linspace(0.05, 0.95, 7))
+    cdf = [integrate.quad(lambda t: math.exp(prior.logpdf(t)), lo, xi, limit=200)[0]
+           for xi in x]
+    np.testing.assert_allclose(prior.ppf(np.array(cdf)), x, rtol=1e-6, atol=1e-6 * prior.sd)
+
+
+@settings(max_examples=60)
+@given(lo=st.floats(min_value=1e-6, max_value=1e3),
+       decades=st.floats(min_value=0.05, max_value=8.0),
+       u=st.lists(st.floats(min_value=0.0, max_value=1.0), min_size=2, max_size=2))
+def test_loguniform_is_flat_in_log(lo, decades, u):
+    """The density of log x is 1 / log(hi/lo) everywhere in the support: p(x) x is constant,
+    the ppf is linear in log x, and it carries the bounds at u = 0 and 1."""
+    hi = lo * 10.0 ** decades
+    prior = Prior("loguniform", (lo, hi))
+    x = prior.ppf(np.array(u))
+    log_density_of_log_x = prior.logpdf(x) + np.log(x)
+    np.testing.assert_allclose(log_density_of_log_x, -math.log(math.log(hi / lo)), rtol=1e-9,
+                               atol=1e-9)
+    np.testing.assert_allclose(np.log(x), math.log(lo) + np.array(u) * math.log(hi / lo),
+                               rtol=1e-9, atol=1e-9)
+    assert prior.ppf(np.array(0.0)) == pytest.approx(lo, rel=1e-12)
+    assert prior.ppf(np.array(1.0)) == pytest.approx(hi, rel=1e-12)
+    assert prior.logpdf(np.array([lo * (1 - 1e-9), hi * (1 + 1e-9)])).max() == -np.inf
+
+
+def test_loguniform_draws_are_flat_in_log():
+    prior = Prior("loguniform", (0.5, 40.0))
+    draws = prior.sample(np.random.default_rng(7), 20000)
+    scaled = (np.log(draws) - math.log(0.5)) / math.log(80.0)
+    assert stats.kstest(scaled, "uniform").pvalue > 0.01

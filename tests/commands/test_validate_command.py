@@ -59,6 +59,18 @@ def test_bad_input_exits_2(capsys):
     assert "--scenario sepration" in err and "separation" in err and err.count("\n") == 1
 
 
+def test_a_bad_loguniform_speed_prior_exits_2_with_one_line(capsys, tmp_path):
+    text = (CASES / "ricsac-06.toml").read_text()
+    old = "speed = { uniform = [0, 40] }"
+    assert old in text
+    path = tmp_path / "bad.toml"
+    path.write_text(text.replace(old, 'speed = { loguniform = ["0 m/s", "40 m/s"] }', 1))
+    assert main(["validate", str(path), "--scenario", "crush", "--method", "lsq"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "bad.toml" in err and "vehicles.1.approach.speed" in err
+    assert "loguniform needs lo > 0" in err
+
+
 def test_a_saved_report_renders_again_without_fitting(capsys, tmp_path):
     saved, _ = run_json(capsys, [str(CASES / "ricsac-12.toml"), "--scenario", "rest"])
     path = tmp_path / "report.json"

@@ -46,3 +46,21 @@ def test_metadata_names_units_and_dimensions():
     assert describe("speed_2") == ("m/s", "km/h", 3.6, "impact speed, vehicle 2")
     assert input_dimension("normal_angle") == "angle"
     assert input_dimension("stiffness_b_1") == "stiffness_b"
+
+
+def test_loguniform_pseudo_residual_is_minus_its_log_density():
+    """0.5 r^2 differs from -log p by a constant across the support, and is finite at lo."""
+    from crashfit.case.priors import Prior
+
+    prior = Prior("loguniform", (0.5, 40.0))
+    registry = ParameterRegistry.from_case(t_bone_case(speed_1=prior))
+    column = registry.index("speed_1")
+    speeds = np.array([0.5, 0.7, 3.0, 9.6, 39.9])
+    theta = np.tile(registry.medians(), (speeds.size, 1))
+    theta[:, column] = speeds
+    r = registry.prior_pseudo_residuals(theta)
+    assert r.shape == (speeds.size, 2)  # speed_1 and normal_angle
+    half_square = 0.5 * r[:, 0] ** 2
+    np.testing.assert_allclose(half_square + prior.logpdf(speeds),
+                               half_square[0] + prior.logpdf(speeds[0]), rtol=0, atol=1e-12)
+    assert r[0, 0] == pytest.approx(1.0)

@@ -7,6 +7,8 @@ Kinds and parameters (all SI inside the package):
 - ``truncnormal``: (mean, sd, lo, hi): a normal(mean, sd) restricted to [lo, hi], lo < hi; the
   bounds may be infinite but the interval must carry probability mass
 - ``lognormal``: (median, sd_log): log(x) ~ normal(log(median), sd_log), median > 0, sd_log > 0
+- ``loguniform``: (lo, hi), 0 < lo < hi, both finite: log(x) ~ uniform(log lo, log hi), density
+  1 / (x log(hi / lo)) on [lo, hi]; the scale-invariant prior of a positive scale quantity
 
 ``logpdf`` is vectorized, -inf outside the support and never NaN; ``ppf`` is the inverse CDF.
 """
@@ -22,12 +24,13 @@ from scipy import special
 
 __all__ = ["PRIOR_KINDS", "Prior"]
 
-PriorKind = Literal["uniform", "normal", "truncnormal", "lognormal"]
+PriorKind = Literal["uniform", "normal", "truncnormal", "lognormal", "loguniform"]
 PRIOR_KINDS: dict[str, tuple[str, ...]] = {
     "uniform": ("lo", "hi"),
     "normal": ("mean", "sd"),
     "truncnormal": ("mean", "sd", "lo", "hi"),
     "lognormal": ("median", "sd_log"),
+    "loguniform": ("lo", "hi"),
 }
 _MAX_TAIL_SD = 30.0  # truncnormal intervals farther than this many sd from the mean are refused
 _LOG_SQRT_2PI = 0.5 * math.log(2.0 * math.pi)
@@ -74,8 +77,10 @@ class Prior:
             if name not in bounded and not math.isfinite(value):
                 raise ValueError(f"{self.kind} {name} must be finite, got {value}")
         kind, p = self.kind, params
-        if kind == "uniform" and not p[0] < p[1]:
-            raise ValueError(f"uniform needs lo < hi, got lo = {p[0]:g}, hi = {p[1]:g}")
+        if kind in ("uniform", "loguniform") and not p[0] < p[1]:
+            raise ValueError(f"{kind} needs lo < hi, got lo = {p[0]:g}, hi = {p[1]:g}")
+        if kind == "loguniform" and not p[0] > 0:
+            raise ValueError(f"loguniform needs lo > 0, got lo = {p[0]:g}")
         if kind in ("normal", "truncnormal") and not p[1] > 0:
             raise ValueError(f"{kind} needs sd > 0, got sd = {p[1]:g}")
         if kind == "truncnormal":
@@ -104,9 +109,14 @@ class Prior:
         return _log_normal_mass(alpha, beta)
 
     @property
+    def _log_ratio(self) -> float:
+        """log(hi / lo) of a loguniform prior."""
+        return math.log(self.params[1] / self.params[0])
+
+    @property
     def support(self) -> tuple[float, float]:
         """(lower, upper) of the support; infinite where unbounded."""
-        if self.kind == "uniform":
+        if self.kind in ("uniform", "loguniform"):
             return self.params[0], self.params[1]
         if self.kind == "truncnormal":
             return self.params[2], self.params[3]
@@ -121,6 +131,8 @@ class Prior:
             return 0.5 * (self.params[0] + self.params[1])
         if self.kind in ("normal", "lognormal"):
             return self.params[0]
+        if self.kind == "loguniform":
+            return math.sqrt(self.params[0] * self.params[1])
         return float(self.ppf(np.array(0.5)))
 
     @property
@@ -133,6 +145,8 @@ class Prior:
             return p[0]
         if self.kind == "lognormal":
             return p[0] * math.exp(0.5 * p[1] ** 2)
+        if self.kind == "loguniform":
+            return (p[1] - p[0]) / self._log_ratio
         from scipy import stats  # imported on use: scipy.stats is slow to import
 
         alpha, beta = self._standard_bounds
@@ -149,6 +163,9 @@ class Prior:
             return p[1]
         if self.kind == "lognormal":
             return self.mean * math.sqrt(math.expm1(p[1] ** 2))
+        if self.kind == "loguniform":
+            second_moment = (p[1] ** 2 - p[0] ** 2) / (2.0 * self._log_ratio)
+            return math.sqrt(max(second_moment - self.mean ** 2, 0.0))
         from scipy import stats
 
         alpha, beta = self._standard_bounds
@@ -172,6 +189,10 @@ class Prior:
                 inside = (x >= p[2]) & (x <= p[3])
                 value = -0.5 * z * z - math.log(p[1]) - _LOG_SQRT_2PI - self._log_mass
                 out = np.where(inside, value, -np.inf)
+            elif self.kind == "loguniform":
+                inside = (x >= p[0]) & (x <= p[1])
+                safe = np.where(inside, x, 1.0)
+                out = np.where(inside, -np.log(safe) - math.log(self._log_ratio), -np.inf)
             else:
                 positive = x > 0
                 safe = np.where(positive & np.isfinite(x), x, 1.0)
@@ -191,6 +212,8 @@ class Prior:
         if self.kind == "lognormal":
             with np.errstate(over="ignore"):
                 return p[0] * np.exp(p[1] * special.ndtri(u))
+        if self.kind == "loguniform":
+            return np.clip(p[0] * np.exp(u * self._log_ratio), p[0], p[1])
         from scipy import stats
 
         alpha, beta = self._standard_bounds

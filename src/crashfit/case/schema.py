@@ -3,7 +3,8 @@
 Every table forbids unknown keys (a typo must not silently become a default). Scalars that may
 be uncertain are read by :func:`quantity` fields: a number (SI, or degrees for angles), a unit
 string (``"30 mph"``) or a prior table (``{ uniform = [lo, hi] }``, ``{ normal = [mean, sd] }``,
-``{ truncnormal = [mean, sd, lo, hi] }``, ``{ lognormal = [median, sd_log] }``), converted to SI
+``{ truncnormal = [mean, sd, lo, hi] }``, ``{ lognormal = [median, sd_log] }``,
+``{ loguniform = [lo, hi] }``), converted to SI
 floats or :class:`~crashfit.case.priors.Prior` objects during validation. Cross-field rules
 (geometry mode, scenario names, ...) are checked by the loader. The reference is
 ``docs/case-format.md``; keep the two in step.

@@ -142,7 +142,12 @@ class ParameterRegistry:
         """Priors as pseudo-observations for least squares: sqrt(-2 log p) up to a constant.
 
         Normal and truncated normal give (x - mean) / sd, lognormal (log x - log median) /
-        sd_log; a uniform prior gives 0 (its bounds enter least squares as box bounds).
+        sd_log (the normal of log x; its Jacobian 1/x is not included); a uniform prior gives
+        no column (its bounds enter least squares as box bounds). A loguniform prior's density
+        1 / (x log(hi/lo)) is not flat in x: it gives sqrt(1 + 2 log(x / lo)), whose half
+        square is minus its log density up to a constant (the 1 keeps the derivative finite at
+        lo), on top of its box bounds, so the cost stays minus the log posterior in x that the
+        samplers draw from.
         """
         theta = np.atleast_2d(theta)
         columns = []
@@ -152,6 +157,9 @@ class ParameterRegistry:
                 columns.append((x - prior.params[0]) / prior.params[1])
             elif prior.kind == "lognormal":
                 columns.append(np.log(np.maximum(x, 1e-300) / prior.params[0]) / prior.params[1])
+            elif prior.kind == "loguniform":
+                ratio = np.maximum(x, prior.params[0]) / prior.params[0]
+                columns.append(np.sqrt(1.0 + 2.0 * np.log(ratio)))
         return np.column_stack(columns) if columns else np.zeros((theta.shape[0], 0))
 
 

@@ -86,7 +86,7 @@ pose, vel, yaw = batch(40, seed=1)
 y0 = [vel[:, 0], vel[:, 1], yaw, pose[:, 2], pose[:, 0], pose[:, 1], np.zeros(40), np.zeros(40)]
 args, _ = simulate.compiled_arguments([(prepare(SEDAN, MIXED), y0, MIXED)], 2e-4, 4000, 2.0)
 kernels = compiled_kernel.BATCH_KERNELS
-simulate.machine_busy = lambda threads: False  # the 40-trajectory calls take the parallel kernel
+simulate.run_serially = lambda n, threads: n <= 16  # the 40-trajectory calls: parallel
 warm = [kernel_cache.in_disk_cache(kernel, args) for kernel in kernels]
 for conditions in (LOCKED, MIXED):
     for n in (3, 40):  # the serial and the parallel kernel
@@ -210,14 +210,13 @@ def test_several_vehicles_in_one_call_equal_separate_calls(sizes, kinds, serial,
             "hatch-one-locked": (HATCH, ONE_LOCKED),
             "hatch-per-sample": (HATCH, _per_sample(ONE_LOCKED, size, seed + k))}[kinds[k]]
         runs.append((vehicle, pose, vel, yaw, conditions))
-    limit, busy = simulate.SERIAL_LIMIT, simulate.machine_busy
+    chooser = simulate.run_serially
     try:
-        if serial is not None:  # else as the machine's load decides
-            simulate.SERIAL_LIMIT = 10**9 if serial else 0
-            simulate.machine_busy = lambda threads: False
+        if serial is not None:  # else as the kernels' timings decide
+            simulate.run_serially = lambda n, threads: serial
         together = runout.simulate_runouts(runs)
     finally:
-        simulate.SERIAL_LIMIT, simulate.machine_busy = limit, busy
+        simulate.run_serially = chooser
     for run, got in zip(runs, together, strict=True):
         alone = simulate_runout(*run)
         for field in ("rest_pose", "time_to_rest", "distance", "rotation",

@@ -5,6 +5,7 @@ from __future__ import annotations
 import importlib.util
 import math
 import os
+import time
 
 import numpy as np
 
@@ -155,6 +156,62 @@ def machine_busy(threads: int) -> bool:
         return False
 
 
+#: The slower kernel of a size class is timed again once every this many calls, times its
+#: ratio to the faster one (so that probing it costs at most about 1/16 of the time).
+PROBE_EVERY = 16
+#: Weight of a new timing in a size class's running figure.
+TIMING_WEIGHT = 0.3
+#: Per size class of batch (the bit length of its trajectory count), the running seconds per
+#: trajectory of the single-thread and the parallel kernel in this process, and when to probe.
+_timings: dict = {}
+
+
+def _size_class(n: int) -> dict:
+    return _timings.setdefault(int(n).bit_length(), {False: None, True: None, "calls": 0,
+                                                     "probe": 0})
+
+
+def run_serially(n: int, threads: int) -> bool:
+    """Whether a batch of ``n`` trajectories runs on the calling thread rather than in
+    parallel, by what each kernel measured in this process on batches of its size class.
+
+    A parallel region waits for all its threads, and on a machine whose other cores are busy
+    with other work that wait can cost more than the second core gives (4x for the rest
+    posterior's 32-trajectory calls at load 2.5, docs/runout.md), while on an idle machine the
+    parallel kernel is up to twice as fast: the load average alone does not tell which. So the
+    first call of a size class takes the single-thread kernel (the parallel one for batches of
+    over ``64 LANES`` while the machine is not busy, ``machine_busy``), the second the other,
+    and later calls the faster by its running time per trajectory; the slower is timed again
+    now and then (``PROBE_EVERY``) to follow the machine's load. Results do not depend on the
+    choice. Batches of at most ``SERIAL_LIMIT`` and a single thread always run serially."""
+    if n <= SERIAL_LIMIT or threads == 1:
+        return True
+    entry = _size_class(n)
+    serial, parallel = entry[False], entry[True]
+    if serial is None and parallel is None:
+        return n <= 64 * LANES or machine_busy(threads)
+    if serial is None or parallel is None:
+        return serial is None
+    entry["calls"] += 1
+    faster_serial = serial <= parallel
+    if entry["calls"] >= entry["probe"]:
+        ratio = max(serial, parallel) / max(min(serial, parallel), 1e-12)
+        entry["probe"] = entry["calls"] + PROBE_EVERY * math.ceil(min(ratio, 64.0))
+        return not faster_serial
+    return faster_serial
+
+
+def record_kernel_time(n: int, serial: bool, seconds: float) -> None:
+    """Add a kernel call's wall time to its size class's running figure (``run_serially``)."""
+    if n <= SERIAL_LIMIT:
+        return
+    entry = _size_class(n)
+    key = not serial
+    per = seconds / n
+    entry[key] = per if entry[key] is None else (
+        (1.0 - TIMING_WEIGHT) * entry[key] + TIMING_WEIGHT * per)
+
+
 def kernel_chunks(sizes, threads: int, serial: bool) -> np.ndarray:
     """The kernel's chunks (C, 3): rows (vehicle, first, end) over batches of these sizes,
     laid end to end. On the calling thread one chunk per vehicle; in parallel a few chunks per
@@ -183,7 +240,7 @@ def compiled_arguments(batches, tolerance, max_steps, max_step, serial=None):
     sizes = [len(y0[0]) for _, y0, _ in batches]
     threads = numba.get_num_threads()
     if serial is None:
-        serial = y.shape[0] <= SERIAL_LIMIT or threads == 1 or machine_busy(threads)
+        serial = run_serially(y.shape[0], threads)
     models = [model for model, _, _ in batches]
     if len(models) == 1:
         tyres, decel = models[0].tyres, models[0].decel
@@ -219,12 +276,14 @@ def compiled_run(batches, tolerance, max_steps, max_step):
     args, serial = compiled_arguments(batches, tolerance, max_steps, max_step)
     kernel = compiled_kernel.batch_kernel_serial if serial else compiled_kernel.batch_kernel
     kernel_cache.ready(kernel, args, group=compiled_kernel.BATCH_KERNELS)
-    out, time, rest = kernel(*args)
+    started = time.perf_counter()
+    out, times, rest = kernel(*args)
+    record_kernel_time(len(times), serial, time.perf_counter() - started)
     finals = []
     first = 0
     for _, y0, _ in batches:
         end = first + len(y0[0])
-        finals.append((out[first:end].T, time[first:end], rest[first:end]))
+        finals.append((out[first:end].T, times[first:end], rest[first:end]))
         first = end
     return finals
 
@@ -233,8 +292,6 @@ def warm_up() -> dict:
     """Load both batch kernels from the disk cache, compiling them first if it is cold, for the
     argument layout every run-out call uses. Returns the cache directory (None without one),
     whether anything compiled, and the wall time (s)."""
-    import time
-
     from crashfit.physics.runout import compiled_kernel, kernel_cache
     from crashfit.physics.runout.conditions import RunoutConditions
     from crashfit.physics.vehicle import Vehicle

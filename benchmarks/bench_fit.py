@@ -21,7 +21,9 @@ for which the importance ESS and Pareto k of its proposal are printed too.
 from __future__ import annotations
 
 import argparse
+import json
 import os
+import sys
 import time
 from pathlib import Path
 
@@ -78,40 +80,45 @@ def worst_diagnostics(posterior, run):
 
 
 def posterior_call_times(posterior, sizes=(16, 64), rounds=30) -> dict:
-    """Median wall time (ms) of a posterior call on prior draws, per batch size: as before
-    this version (one kernel call per car, the arguments typed at every call, the calling
-    thread up to 16 trajectories a call), and now on the calling thread and on every core.
-    The calls are interleaved, so that all see the same load."""
-    from crashfit.inference import forward
-    from crashfit.physics.runout import kernel_cache, simulate, simulate_runout
+    """Median wall time (ms) of a posterior call on prior draws, per batch size: on the
+    calling thread, on every core, and as the run-out chooses by its timings
+    (``simulate.run_serially``). The calls are interleaved, so that all see the same load."""
+    from crashfit.physics.runout import simulate
 
-    def one_call_per_car(runs):
-        out = []
-        for run in runs:
-            kernel_cache._ready.clear()  # typed at every call, as before
-            out.append(simulate_runout(*run))
-        return out
-
-    modes = {"before": (16, one_call_per_car), "single thread": (10**9, None),
-             "every core": (0, None)}
+    chooser = simulate.run_serially
+    modes = {"single thread": lambda n, threads: True,
+             "every core": lambda n, threads: n <= simulate.SERIAL_LIMIT, "chosen": chooser}
     rng = np.random.default_rng(1)
-    saved = simulate.SERIAL_LIMIT, simulate.machine_busy, forward.simulate_runouts
     out = {}
     try:
-        simulate.machine_busy = lambda threads: False
         for size in sizes:
             theta = posterior.registry.sample_prior(rng, size)
             times = {mode: [] for mode in modes}
             for _ in range(rounds):
-                for mode, (serial_limit, runner) in modes.items():
-                    simulate.SERIAL_LIMIT = serial_limit
-                    forward.simulate_runouts = runner or saved[2]
+                for mode, choice in modes.items():
+                    simulate.run_serially = choice
                     t0 = time.perf_counter()
                     posterior.log_prob(theta)
                     times[mode].append(time.perf_counter() - t0)
             out[size] = {mode: 1e3 * float(np.median(t)) for mode, t in times.items()}
     finally:
-        simulate.SERIAL_LIMIT, simulate.machine_busy, forward.simulate_runouts = saved
+        simulate.run_serially = chooser
+    return out
+
+
+def posterior_rates(posterior, sizes=(16, 64, 8192), seconds=3.0) -> dict:
+    """Posterior evaluations per second in calls of each batch size, on prior draws (a new
+    draw every call), as a fit makes them: about ``seconds`` of calls per size."""
+    rng = np.random.default_rng(2)
+    out = {}
+    for size in sizes:
+        thetas = [posterior.registry.sample_prior(rng, size) for _ in range(8)]
+        calls = 0
+        t0 = time.perf_counter()
+        while time.perf_counter() - t0 < seconds or calls < 2:
+            posterior.log_prob(thetas[calls % len(thetas)])
+            calls += 1
+        out[f"batch {size}"] = calls * size / (time.perf_counter() - t0)
     return out
 
 
@@ -124,6 +131,11 @@ def main() -> None:
     parser.add_argument("--samplers", default="de,de+independence,de@500",
                         help=f"comma-separated, from {', '.join(CONFIGURATIONS)}")
     parser.add_argument("--max-steps", type=int, default=20000)
+    parser.add_argument("--posterior-rates", action="store_true",
+                        help="only time posterior calls at batch 16, 64 and 8192")
+    parser.add_argument("--baseline", default=None,
+                        help="with --posterior-rates: measure this commit's package first")
+    parser.add_argument("--json", default=None, help="with --posterior-rates: write them")
     args = parser.parse_args()
     samplers = [name for name in args.samplers.split(",") if name]
     unknown = [name for name in samplers if name not in CONFIGURATIONS]
@@ -132,6 +144,8 @@ def main() -> None:
     case = load_case(args.case).with_scenario(args.scenario)
     if args.synthetic:
         case = synthetic_at_measured_speeds(case, args.seed)
+    if args.posterior_rates:
+        return compare_posterior_rates(case, args)
     posterior = Posterior(ForwardModel(case))
     posterior.log_prob(posterior.registry.sample_prior(np.random.default_rng(0), 32))  # warm
 
@@ -184,6 +198,33 @@ def main() -> None:
     for name in samplers[1:]:
         print(f"\nwall time {name} / {first}: {times[name] / times[first]:.2f}; walker "
               f"evaluations per second {name} / {first}: {rates[name] / rates[first]:.2f}")
+
+
+def compare_posterior_rates(case, args) -> None:
+    """``--posterior-rates``: posterior evaluations per second at batch 16, 64 and 8192; with
+    ``--baseline REF`` those of REF's package first (bench_runout.run_on_commit), and the
+    ratios, in one run."""
+    from bench_runout import run_on_commit, strip_option
+
+    baseline = None
+    if args.baseline:
+        baseline = run_on_commit(args.baseline, __file__,
+                                 strip_option(sys.argv[1:], "--baseline"))
+    posterior = Posterior(ForwardModel(case))
+    posterior.log_prob(posterior.registry.sample_prior(np.random.default_rng(0), 32))  # warm
+    print(f"case: {case.name} [{args.scenario}], load average {os.getloadavg()[0]:.1f}")
+    rates = posterior_rates(posterior)
+    for key, rate in rates.items():
+        per_call = 1e3 * int(key.split()[1]) / rate
+        print(f"  posterior, {key}: {rate:9.0f} evaluations/s ({per_call:.1f} ms a call)")
+    if args.json:
+        Path(args.json).write_text(json.dumps({"rates": {"posterior": rates}}))
+    if baseline is not None:
+        old = baseline["rates"]["posterior"]
+        print(f"posterior evaluations/s, {args.baseline} ({baseline['commit'][:10]}) -> this "
+              "tree, measured in this run")
+        for key, rate in rates.items():
+            print(f"  {key:<11s} {old[key]:9.0f} -> {rate:9.0f}  x{rate / old[key]:.2f}")
 
 
 if __name__ == "__main__":

@@ -263,3 +263,32 @@ def test_the_kernel_is_typed_once_per_argument_layout(monkeypatch):
     assert kernel_cache._layout((np.zeros(3), 1.0)) != kernel_cache._layout(
         (np.zeros((3, 1)), 1.0))
     assert kernel_cache._layout(np.zeros(3)) != kernel_cache._layout(np.zeros(6)[::2])
+
+
+def test_the_kernel_choice_follows_the_measured_times(monkeypatch):
+    """run_serially: small batches and a single thread on the calling thread; a size class
+    tries both kernels, then takes the faster by its running time per trajectory, probes the
+    slower at most once in PROBE_EVERY x (their ratio) calls, and turns when the times do."""
+    from crashfit.physics.runout import simulate
+
+    monkeypatch.setattr(simulate, "_timings", {})
+    monkeypatch.setattr(simulate, "machine_busy", lambda threads: False)
+    assert simulate.run_serially(simulate.SERIAL_LIMIT, 2)
+    assert simulate.run_serially(10**6, 1)
+    assert not simulate.run_serially(10**5, 2)  # untimed and large: parallel first
+    monkeypatch.setattr(simulate, "machine_busy", lambda threads: True)
+    assert simulate.run_serially(10**5, 2)
+    n = 64
+    assert simulate.run_serially(n, 2)  # untimed and small: the calling thread first
+    simulate.record_kernel_time(n, True, 1e-3)
+    assert not simulate.run_serially(n, 2)  # then the other
+    simulate.record_kernel_time(n, False, 4e-3)  # the parallel kernel 4x slower
+    calls = 640
+    choices = [simulate.run_serially(n, 2) for _ in range(calls)]
+    probes = choices.count(False)
+    assert 1 <= probes <= calls // (simulate.PROBE_EVERY * 4) + 1
+    assert simulate.run_serially(2 * n, 2)  # another size class is timed on its own
+    for _ in range(12):  # the other core comes free: the parallel kernel now 4x faster
+        simulate.record_kernel_time(n, False, 0.25e-3)
+    choices = [simulate.run_serially(n, 2) for _ in range(calls)]
+    assert choices.count(True) <= calls // (simulate.PROBE_EVERY * 4) + 1

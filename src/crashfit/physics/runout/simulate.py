@@ -143,13 +143,10 @@ SERIAL_LIMIT = LANES
 
 
 def machine_busy(threads: int) -> bool:
-    """Whether the other cores are taken: the 1-minute load average (this process included)
-    above ``threads + 1``. Then a parallel region waits for its threads. Measured on the
-    2-core machine with the rest posterior's batches (both cars, 32-512 trajectories), the
-    parallel kernel against the single-thread one: 1.4-1.7x faster at load 1.3, 1.5x faster
-    (16 and 64 walkers) and 1.5x slower (256) at load 2.1, 1.5-3.5x slower at load 6; batches of
-    2 000-8 000 trajectories ran 1.8-1.9x faster at load 2.3 (docs/runout.md). False where the
-    load average is not available."""
+    """Whether the other cores look taken: the 1-minute load average (this process included)
+    above ``threads + 1``. Only the first guess for a size class of batch not yet timed
+    (``run_serially``): the load average does not tell whether a parallel region will wait for
+    its threads (docs/runout.md). False where the load average is not available."""
     try:
         return os.getloadavg()[0] > threads + 1.0
     except (AttributeError, OSError):

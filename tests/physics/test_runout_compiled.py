@@ -194,11 +194,13 @@ def _per_sample(conditions, n, seed):
 @settings(max_examples=12, deadline=None)
 @given(sizes=st.lists(st.integers(0, 40), min_size=1, max_size=3),
        kinds=st.lists(st.sampled_from(["sedan-locked", "sedan-mixed", "hatch-one-locked",
-                                       "hatch-per-sample"]), min_size=3, max_size=3),
+                                       "hatch-per-sample", "sedan-one-locked"]),
+                      min_size=3, max_size=3),
        serial=st.sampled_from([None, True, False]), seed=st.integers(0, 2**16))
 def test_several_vehicles_in_one_call_equal_separate_calls(sizes, kinds, serial, seed):
     """simulate_runouts (one kernel call, on the calling thread or the vehicles' chunks in
-    parallel) gives each run what simulate_runout gives it alone."""
+    parallel, with the lanes of a chunk shared by consecutive vehicles whose wheels slide or
+    roll alike) gives each run what simulate_runout gives it alone."""
     pytest.importorskip("numba")
     from crashfit.physics.runout import simulate
 
@@ -207,7 +209,7 @@ def test_several_vehicles_in_one_call_equal_separate_calls(sizes, kinds, serial,
         pose, vel, yaw = batch(size, seed=seed + k)
         vehicle, conditions = {
             "sedan-locked": (SEDAN, LOCKED), "sedan-mixed": (SEDAN, MIXED),
-            "hatch-one-locked": (HATCH, ONE_LOCKED),
+            "hatch-one-locked": (HATCH, ONE_LOCKED), "sedan-one-locked": (SEDAN, ONE_LOCKED),
             "hatch-per-sample": (HATCH, _per_sample(ONE_LOCKED, size, seed + k))}[kinds[k]]
         runs.append((vehicle, pose, vel, yaw, conditions))
     chooser = simulate.run_serially
@@ -227,22 +229,36 @@ def test_several_vehicles_in_one_call_equal_separate_calls(sizes, kinds, serial,
 
 
 @given(sizes=st.lists(st.integers(0, 500), min_size=1, max_size=4),
+       kinds=st.lists(st.integers(0, 1), min_size=4, max_size=4),
        threads=st.integers(1, 8), serial=st.booleans())
-def test_the_kernel_chunks_cover_every_trajectory_once_within_its_vehicle(sizes, threads,
-                                                                         serial):
+def test_the_kernel_chunks_cover_every_trajectory_once_within_its_pack(sizes, kinds, threads,
+                                                                      serial):
+    """A chunk's rows lie within one pack of consecutive vehicles of one kind (the row naming
+    its first vehicle), every trajectory in one chunk, every pack with a chunk, and on the
+    calling thread one chunk per pack."""
     from crashfit.physics.runout.simulate import kernel_chunks
 
-    chunks = kernel_chunks(sizes, threads, serial)
+    kinds = kinds[:len(sizes)]
+    chunks = kernel_chunks(sizes, threads, serial, kinds)
     starts = np.concatenate([[0], np.cumsum(sizes)])
+    pack_of = np.zeros(len(sizes), dtype=int)  # the first vehicle of each vehicle's pack
+    for v in range(1, len(sizes)):
+        same = kinds[v] == kinds[v - 1] and sizes[v] > 0 and sizes[pack_of[v - 1]] > 0
+        pack_of[v] = pack_of[v - 1] if same else v
     covered = np.zeros(starts[-1], dtype=int)
     for vehicle, first, end in chunks:
-        assert starts[vehicle] <= first <= end <= starts[vehicle + 1]
+        assert pack_of[vehicle] == vehicle
+        members = np.flatnonzero(pack_of == vehicle)
+        assert starts[members[0]] <= first <= end <= starts[members[-1] + 1]
         covered[first:end] += 1
     assert np.all(covered == 1)
-    per_vehicle = np.bincount(chunks[:, 0], minlength=len(sizes))
-    assert np.all(per_vehicle >= 1)
+    per_pack = np.bincount(chunks[:, 0], minlength=len(sizes))[np.unique(pack_of)]
+    assert np.all(per_pack >= 1)
     if serial:
-        assert np.all(per_vehicle == 1)
+        assert np.all(per_pack == 1)
+    separate = kernel_chunks(sizes, threads, serial)  # no kinds: each vehicle on its own
+    for vehicle, first, end in separate:
+        assert starts[vehicle] <= first <= end <= starts[vehicle + 1]
 
 
 def test_the_kernel_is_typed_once_per_argument_layout(monkeypatch):

@@ -97,6 +97,11 @@ def _choose(condition, a, b):
 _ROW_A, _ROW_B, _ROW_MU, _ROW_MU_LONG, _ROW_MU_LAT, _ROW_KAPPA2, _ROW_COS, _ROW_SIN = range(8)
 _ROW_STATIC, _ROW_TX, _ROW_TY, _ROW_LAMBDA2 = range(8, 12)
 _TABLE_ROWS = 12
+#: Rows of a chunk's per-lane vehicle (row, lane): the lanes of one chunk may hold trajectories
+#: of different vehicles (whose wheels slide or roll alike).
+_BODY_MASS, _BODY_INV_MASS, _BODY_INV_INERTIA, _BODY_EPS2, _BODY_EPS = range(5)
+_BODY_REST_SPEED, _BODY_INV_REST_SPEED, _BODY_INV_REST_YAW, _BODY_CLOCK_REST = range(5, 9)
+_BODY_ROWS = 9
 _LOG_MIN_PREVIOUS = math.log(1e-4)
 
 
@@ -116,14 +121,15 @@ def _store(g, w, lane, law, jac):
 
 
 @njit(**_INLINE)
-def _unit_forces(u, v, r, table, w, locked_w, eps2, g, jac):
+def _unit_forces(u, v, r, table, w, locked_w, body, g, jac):
     """Wheel w's force per newton of load (g[0:2, w]) and power (g[2, w]) in every lane, and
     with ``jac`` d(g_x, g_y)/d(w_x, w_y) (g[3:7, w]), w the contact slip velocity."""
     if locked_w:
         for lane in range(LANES):
             wx, wy = contact_slip(u[lane], v[lane], r[lane], table[_ROW_A, w, lane],
                                   table[_ROW_B, w, lane])
-            _store(g, w, lane, locked_force(wx, wy, table[_ROW_MU, w, lane], eps2, jac), jac)
+            _store(g, w, lane, locked_force(wx, wy, table[_ROW_MU, w, lane],
+                                            body[_BODY_EPS2, lane], jac), jac)
     else:  # rolling or braked, in the wheel frame
         for lane in range(LANES):
             wx, wy = contact_slip(u[lane], v[lane], r[lane], table[_ROW_A, w, lane],
@@ -131,23 +137,25 @@ def _unit_forces(u, v, r, table, w, locked_w, eps2, g, jac):
             _store(g, w, lane, rolling_wheel_force(
                 wx, wy, table[_ROW_COS, w, lane], table[_ROW_SIN, w, lane],
                 table[_ROW_MU_LONG, w, lane], table[_ROW_MU_LAT, w, lane],
-                table[_ROW_KAPPA2, w, lane], table[_ROW_LAMBDA2, w, lane], eps2, jac), jac)
+                table[_ROW_KAPPA2, w, lane], table[_ROW_LAMBDA2, w, lane],
+                body[_BODY_EPS2, lane], jac), jac)
 
 
 @njit(**_INLINE)
-def _derivative(point, cs, table, locked, eps2, mass, inertia, jac, transfer, k, jmat, work,
-                g):
+def _derivative(point, cs, table, locked, body, jac, transfer, k, jmat, work, g):
     """The state derivative (8, lanes) at ``point`` (8, lanes), heading cosine and sine ``cs``
     (2, lanes), into k; with ``jac`` the global velocity Jacobian (row-major) into jmat
-    (9, lanes), at fixed (consistent) loads. ``work`` (8, lanes) and g (7, 4, lanes) are
-    scratch. ``transfer`` (load transfer) is a constant at every call site."""
+    (9, lanes), at fixed (consistent) loads. ``body`` holds each lane's vehicle (rows
+    ``_BODY_*``: mass, its inverse, the inverse yaw inertia, the squared slip width).
+    ``work`` (8, lanes) and g (7, 4, lanes) are scratch. ``transfer`` (load transfer) is a
+    constant at every call site."""
     u = work[0]
     v = work[1]
     for lane in range(LANES):
         u[lane], v[lane] = body_velocity(point[0, lane], point[1, lane], cs[0, lane],
                                          cs[1, lane])
     for w in range(4):
-        _unit_forces(u, v, point[2], table, w, locked[w], eps2, g, jac)
+        _unit_forces(u, v, point[2], table, w, locked[w], body, g, jac)
     fx_t, fy_t, mz_t, power_t, accel_x, accel_y = work[2], work[3], work[4], work[5], \
         work[6], work[7]
     for lane in range(LANES):
@@ -176,6 +184,7 @@ def _derivative(point, cs, table, locked, eps2, mass, inertia, jac, transfer, k,
                 p0 += n0 * p
                 px += tx * p
                 py += ty * p
+            mass = body[_BODY_MASS, lane]
             bx, by = consistent_acceleration(mass, s0x, s0y, sxx, sxy, syx, syy)
             fx_t[lane] = mass * bx
             fy_t[lane] = mass * by
@@ -197,12 +206,10 @@ def _derivative(point, cs, table, locked, eps2, mass, inertia, jac, transfer, k,
             fy_t[lane] = fy
             mz_t[lane] = mz
             power_t[lane] = power
-    inv_mass = 1.0 / mass
-    inv_inertia = 1.0 / inertia
     for lane in range(LANES):
         k[0, lane], k[1, lane], k[2, lane] = accelerations(
-            fx_t[lane], fy_t[lane], mz_t[lane], cs[0, lane], cs[1, lane], inv_mass,
-            inv_inertia)
+            fx_t[lane], fy_t[lane], mz_t[lane], cs[0, lane], cs[1, lane],
+            body[_BODY_INV_MASS, lane], body[_BODY_INV_INERTIA, lane])
         k[3, lane] = point[2, lane]
         k[4, lane] = point[0, lane]
         k[5, lane] = point[1, lane]
@@ -230,8 +237,8 @@ def _derivative(point, cs, table, locked, eps2, mass, inertia, jac, transfer, k,
                 j8 += d8
             (jmat[0, lane], jmat[1, lane], jmat[2, lane], jmat[3, lane], jmat[4, lane],
              jmat[5, lane], jmat[6, lane], jmat[7, lane], jmat[8, lane]) = global_jacobian(
-                j0, j1, j2, j3, j4, j5, j6, j7, j8, cs[0, lane], cs[1, lane], inv_mass,
-                inv_inertia)
+                j0, j1, j2, j3, j4, j5, j6, j7, j8, cs[0, lane], cs[1, lane],
+                body[_BODY_INV_MASS, lane], body[_BODY_INV_INERTIA, lane])
 
 
 @njit(**_INLINE)
@@ -311,6 +318,29 @@ def _fill_lane(table, lane, i, mu, mu_long, mu_lat, kappa2, lambda2, cos_steer, 
 
 
 @njit(**_INLINE)
+def _fill_vehicle(table, body, lane, o, a, b, static, tx, ty, mass, inertia, eps, rest_speed,
+                  rest_yaw):
+    """Vehicle o's wheel positions, static loads, load-transfer coefficients (rows (G, 4)) into
+    one lane of the table, and its mass, inertia, slip width and rest thresholds (each (G,))
+    into that lane of ``body``."""
+    for w in range(4):
+        table[_ROW_A, w, lane] = a[o, w]
+        table[_ROW_B, w, lane] = b[o, w]
+        table[_ROW_STATIC, w, lane] = static[o, w]
+        table[_ROW_TX, w, lane] = tx[o, w]
+        table[_ROW_TY, w, lane] = ty[o, w]
+    body[_BODY_MASS, lane] = mass[o]
+    body[_BODY_INV_MASS, lane] = 1.0 / mass[o]
+    body[_BODY_INV_INERTIA, lane] = 1.0 / inertia[o]
+    body[_BODY_EPS2, lane] = eps[o] * eps[o]
+    body[_BODY_EPS, lane] = eps[o]
+    body[_BODY_REST_SPEED, lane] = rest_speed[o]
+    body[_BODY_INV_REST_SPEED, lane] = 1.0 / rest_speed[o]
+    body[_BODY_INV_REST_YAW, lane] = 1.0 / rest_yaw[o]
+    body[_BODY_CLOCK_REST, lane] = rest_clock(0.0, rest_speed[o], eps[o])
+
+
+@njit(**_INLINE)
 def _new_table(a, b, static, tx, ty):
     """A wheel table whose lanes all hold the shared rows and a harmless placeholder tyre
     (idle lanes keep computing)."""
@@ -330,20 +360,23 @@ def _new_table(a, b, static, tx, ty):
 
 
 @njit(**_INLINE)
-def _run_phase(ids, ys, ts, hs, logs, steps, status, wheels, decel, mass, inertia, eps2,
-               rest_speed, rest_yaw, tol, max_steps, max_step, switch_speed, explicit_tol,
-               explicit, transfer):
+def _run_phase(ids, ys, ts, hs, logs, steps, status, wheels, decel, owner, first_vehicle,
+               tol, max_steps, max_step, switch_speed, explicit_tol, explicit, transfer):
     """Carry the trajectories ``ids`` through one phase, LANES at a time: the explicit pair
     while above ``switch_speed`` (``explicit``), else the Rosenbrock scheme to rest.
     Per-trajectory state, read and written: ys (n, 8), time ts, step hs, controller memory
-    logs, step count steps, status (0 moving, 1 at rest, 2 out of steps)."""
+    logs, step count steps, status (0 moving, 1 at rest, 2 out of steps). Trajectory i is
+    vehicle owner[i]'s; idle lanes hold ``first_vehicle``."""
     a, b, locked, mu, mu_long, mu_lat, kappa2, lambda2, cos_steer, sin_steer, static, tx, \
-        ty = wheels
-    inv_rest_speed = 1.0 / rest_speed
-    inv_rest_yaw = 1.0 / rest_yaw
+        ty, mass, inertia, eps_of, rest_speed_of, rest_yaw_of = wheels
     inv_tol = 1.0 / (explicit_tol if explicit else tol)
     order = DP_ORDER if explicit else ROS_ORDER
-    table = _new_table(a, b, static, tx, ty)
+    table = _new_table(a[first_vehicle], b[first_vehicle], static[first_vehicle],
+                       tx[first_vehicle], ty[first_vehicle])
+    body = np.zeros((_BODY_ROWS, LANES))
+    for lane in range(LANES):
+        _fill_vehicle(table, body, lane, first_vehicle, a, b, static, tx, ty, mass, inertia,
+                      eps_of, rest_speed_of, rest_yaw_of)
     y = np.zeros((8, LANES))
     point = np.zeros((8, LANES))
     stages = np.zeros((7, 8, LANES))
@@ -374,8 +407,6 @@ def _run_phase(ids, ys, ts, hs, logs, steps, status, wheels, decel, mass, inerti
     theta_lo = np.zeros(LANES)
     theta_hi = np.ones(LANES)
     tries = np.zeros(LANES, dtype=np.int64)
-    eps = np.sqrt(eps2)
-    clock_rest = rest_clock(0.0, rest_speed, eps)
     y[0, :] = 1.0  # idle lanes: a harmless moving state
     cs0[0, :] = 1.0  # the cosine and sine of each lane's heading
     taken = 0
@@ -418,13 +449,16 @@ def _run_phase(ids, ys, ts, hs, logs, steps, status, wheels, decel, mass, inerti
                 inv_decel[lane] = 1.0 / decel[i if decel.shape[0] > 1 else 0]
                 _fill_lane(table, lane, i, mu, mu_long, mu_lat, kappa2, lambda2, cos_steer,
                            sin_steer)
+                _fill_vehicle(table, body, lane, owner[i], a, b, static, tx, ty, mass, inertia,
+                              eps_of, rest_speed_of, rest_yaw_of)
                 active += 1
                 break
         if active == 0:
             break
         for lane in range(LANES):
-            g0[lane] = rest_measure(y[0, lane], y[1, lane], y[2, lane], inv_rest_speed,
-                                    inv_rest_yaw)
+            g0[lane] = rest_measure(y[0, lane], y[1, lane], y[2, lane],
+                                    body[_BODY_INV_REST_SPEED, lane],
+                                    body[_BODY_INV_REST_YAW, lane])
         if explicit:  # Dormand-Prince 5(4), first same as last
             first = 1
             for lane in range(LANES):
@@ -436,7 +470,7 @@ def _run_phase(ids, ys, ts, hs, logs, steps, status, wheels, decel, mass, inerti
             for st in range(first, 7):
                 _stage_point(point, y, h, DP_A[st, :st], stages, True)
                 _stage_heading(point, y, cs0, cs)
-                _derivative(point, cs, table, locked, eps2, mass, inertia, False, transfer,
+                _derivative(point, cs, table, locked, body, False, transfer,
                             stages[st], jmat, work, g)
             _error_ratio(DP_E, stages, h, y, inv_decel, inv_tol, ratio)
             # the last stage point is the new solution
@@ -444,12 +478,15 @@ def _run_phase(ids, ys, ts, hs, logs, steps, status, wheels, decel, mass, inerti
             for st in range(4):
                 _stage_point(point, y, h, ROS_TA[st, :st], stages, True)
                 if st == 0:
-                    _derivative(point, cs0, table, locked, eps2, mass, inertia, True, transfer,
+                    _derivative(point, cs0, table, locked, body, True, transfer,
                                 f, jmat, work, g)
                     for lane in range(LANES):
+                        rest_speed = body[_BODY_REST_SPEED, lane]
+                        eps = body[_BODY_EPS, lane]
                         measure_rate[lane] = rest_measure_rate(
                             y[0, lane], y[1, lane], y[2, lane], f[0, lane], f[1, lane],
-                            f[2, lane], inv_rest_speed, inv_rest_yaw)
+                            f[2, lane], body[_BODY_INV_REST_SPEED, lane],
+                            body[_BODY_INV_REST_YAW, lane])
                         if not locating[lane]:  # no long step into the exponential regime
                             h[lane] = min(h[lane], rest_step_limit(
                                 g0[lane], rest_clock_rate(g0[lane], measure_rate[lane],
@@ -463,7 +500,7 @@ def _run_phase(ids, ys, ts, hs, logs, steps, status, wheels, decel, mass, inerti
                             jmat[6, lane], jmat[7, lane], jmat[8, lane])
                 else:
                     _stage_heading(point, y, cs0, cs)
-                    _derivative(point, cs, table, locked, eps2, mass, inertia, False,
+                    _derivative(point, cs, table, locked, body, False,
                                 transfer, f, jmat, work, g)
                 _stage_point(point, f, h, ROS_TC[st, :st], stages, False)  # right-hand side
                 for lane in range(LANES):
@@ -487,8 +524,11 @@ def _run_phase(ids, ys, ts, hs, logs, steps, status, wheels, decel, mass, inerti
             if i < 0:
                 continue
             n_steps[lane] += 1
-            g1 = rest_measure(point[0, lane], point[1, lane], point[2, lane], inv_rest_speed,
-                              inv_rest_yaw)
+            rest_speed = body[_BODY_REST_SPEED, lane]
+            eps = body[_BODY_EPS, lane]
+            clock_rest = body[_BODY_CLOCK_REST, lane]
+            g1 = rest_measure(point[0, lane], point[1, lane], point[2, lane],
+                              body[_BODY_INV_REST_SPEED, lane], body[_BODY_INV_REST_YAW, lane])
             if locating[lane]:  # a trial step towards the rest crossing
                 clock = rest_clock(g1, rest_speed, eps)
                 if g1 <= 0.0:
@@ -551,29 +591,27 @@ def _run_phase(ids, ys, ts, hs, logs, steps, status, wheels, decel, mass, inerti
 
 
 @njit(**_OPTIONS)
-def _phase_fixed_loads(ids, ys, ts, hs, logs, steps, status, wheels, decel, mass, inertia,
-                       eps2, rest_speed, rest_yaw, tol, max_steps, max_step, switch_speed,
-                       explicit_tol, explicit):
+def _phase_fixed_loads(ids, ys, ts, hs, logs, steps, status, wheels, decel, owner,
+                       first_vehicle, tol, max_steps, max_step, switch_speed, explicit_tol,
+                       explicit):
     """One phase with static loads (load transfer compiled out)."""
-    _run_phase(ids, ys, ts, hs, logs, steps, status, wheels, decel, mass, inertia, eps2,
-               rest_speed, rest_yaw, tol, max_steps, max_step, switch_speed, explicit_tol,
-               explicit, False)
+    _run_phase(ids, ys, ts, hs, logs, steps, status, wheels, decel, owner, first_vehicle, tol,
+               max_steps, max_step, switch_speed, explicit_tol, explicit, False)
 
 
 @njit(**_OPTIONS)
-def _phase_load_transfer(ids, ys, ts, hs, logs, steps, status, wheels, decel, mass, inertia,
-                         eps2, rest_speed, rest_yaw, tol, max_steps, max_step, switch_speed,
-                         explicit_tol, explicit):
+def _phase_load_transfer(ids, ys, ts, hs, logs, steps, status, wheels, decel, owner,
+                         first_vehicle, tol, max_steps, max_step, switch_speed, explicit_tol,
+                         explicit):
     """One phase with load transfer."""
-    _run_phase(ids, ys, ts, hs, logs, steps, status, wheels, decel, mass, inertia, eps2,
-               rest_speed, rest_yaw, tol, max_steps, max_step, switch_speed, explicit_tol,
-               explicit, True)
+    _run_phase(ids, ys, ts, hs, logs, steps, status, wheels, decel, owner, first_vehicle, tol,
+               max_steps, max_step, switch_speed, explicit_tol, explicit, True)
 
 
 @njit(**_INLINE)
-def _initial_state(y0, chunks, rest_speed, rest_yaw, max_step):
+def _initial_state(y0, owner, rest_speed, rest_yaw, max_step):
     """Per-trajectory state (ys, ts, hs, logs, steps, status) before the first step; each
-    chunk's trajectories take its vehicle's rest thresholds."""
+    trajectory takes its vehicle's rest thresholds."""
     n = y0.shape[0]
     ys = y0.copy()
     ts = np.zeros(n)
@@ -581,73 +619,70 @@ def _initial_state(y0, chunks, rest_speed, rest_yaw, max_step):
     logs = np.zeros(n)
     steps = np.zeros(n, dtype=np.int64)
     status = np.zeros(n, dtype=np.int64)
-    for c in range(chunks.shape[0]):
-        vehicle = chunks[c, 0]
-        inv_rest_speed = 1.0 / rest_speed[vehicle]
-        inv_rest_yaw = 1.0 / rest_yaw[vehicle]
-        for i in range(chunks[c, 1], chunks[c, 2]):
-            if rest_measure(y0[i, 0], y0[i, 1], y0[i, 2], inv_rest_speed,
-                            inv_rest_yaw) <= 0.0:
-                status[i] = 1
+    for i in range(n):
+        o = owner[i]
+        if rest_measure(y0[i, 0], y0[i, 1], y0[i, 2], 1.0 / rest_speed[o],
+                        1.0 / rest_yaw[o]) <= 0.0:
+            status[i] = 1
     return ys, ts, hs, logs, steps, status
 
 
 @njit(**_INLINE)
-def _run_chunk(c, chunks, ys, ts, hs, logs, steps, status, vehicles, tyres, decel, tol,
-               max_steps, max_step, switch_speed, explicit_tol):
-    """Chunk c's trajectories (rows ``chunks[c, 1]`` to ``chunks[c, 2]``, all of vehicle
-    ``chunks[c, 0]``) through the explicit phase, then the Rosenbrock phase (a trajectory does
-    not go back to the explicit pair). Each phase is compiled with and without load transfer,
-    so that neither pays for the other."""
+def _run_chunk(c, chunks, ys, ts, hs, logs, steps, status, vehicles, tyres, decel, owner,
+               tol, max_steps, max_step, switch_speed, explicit_tol):
+    """Chunk c's trajectories (rows ``chunks[c, 1]`` to ``chunks[c, 2]``, of vehicles whose
+    wheels slide or roll and whose loads transfer as those of vehicle ``chunks[c, 0]``)
+    through the explicit phase, then the Rosenbrock phase (a trajectory does not go back to
+    the explicit pair). Each phase is compiled with and without load transfer, so that
+    neither pays for the other."""
     a, b, locked, static, tx, ty, mass, inertia, eps, rest_speed, rest_yaw, transfer = \
         vehicles
     mu, mu_long, mu_lat, kappa2, lambda2, cos_steer, sin_steer = tyres
     g = chunks[c, 0]
     ids = np.arange(chunks[c, 1], chunks[c, 2])
-    wheels = (a[g], b[g], locked[g], mu, mu_long, mu_lat, kappa2, lambda2, cos_steer,
-              sin_steer, static[g], tx[g], ty[g])
-    eps2 = eps[g] * eps[g]
+    wheels = (a, b, locked[g], mu, mu_long, mu_lat, kappa2, lambda2, cos_steer, sin_steer,
+              static, tx, ty, mass, inertia, eps, rest_speed, rest_yaw)
     for explicit in (True, False):
         if transfer[g]:
-            _phase_load_transfer(ids, ys, ts, hs, logs, steps, status, wheels, decel, mass[g],
-                                 inertia[g], eps2, rest_speed[g], rest_yaw[g], tol, max_steps,
-                                 max_step, switch_speed, explicit_tol, explicit)
+            _phase_load_transfer(ids, ys, ts, hs, logs, steps, status, wheels, decel, owner, g,
+                                 tol, max_steps, max_step, switch_speed, explicit_tol,
+                                 explicit)
         else:
-            _phase_fixed_loads(ids, ys, ts, hs, logs, steps, status, wheels, decel, mass[g],
-                               inertia[g], eps2, rest_speed[g], rest_yaw[g], tol, max_steps,
-                               max_step, switch_speed, explicit_tol, explicit)
+            _phase_fixed_loads(ids, ys, ts, hs, logs, steps, status, wheels, decel, owner, g,
+                               tol, max_steps, max_step, switch_speed, explicit_tol, explicit)
 
 
 @njit(parallel=True)
-def batch_kernel(y0, vehicles, tyres, decel, chunks, tol, max_steps, max_step, switch_speed,
-                 explicit_tol):
+def batch_kernel(y0, vehicles, tyres, decel, owner, chunks, tol, max_steps, max_step,
+                 switch_speed, explicit_tol):
     """All trajectories y0 (n, 8) to rest: (final states, times, at rest).
 
     The trajectories of several vehicles run in one call: ``vehicles`` holds one row per
     vehicle (wheel positions, locked flags, static loads, load-transfer coefficients (each
     (G, 4)); mass, yaw inertia, slip width, rest thresholds, load transfer (each (G,))),
     ``tyres`` the per-trajectory tyre parameters (``model.TYRE_FIELDS``, each (n, 4), or (1, 4)
-    shared) and ``decel`` (n,) or (1,). ``chunks`` (C, 3) rows are (vehicle, first, end): the
-    chunks run in parallel.
+    shared), ``decel`` (n,) or (1,), and ``owner`` (n,) each trajectory's vehicle. ``chunks``
+    (C, 3) rows are (vehicle, first, end): the chunks run in parallel, each over vehicles
+    whose wheels slide or roll alike.
     """
-    ys, ts, hs, logs, steps, status = _initial_state(y0, chunks, vehicles[9], vehicles[10],
+    ys, ts, hs, logs, steps, status = _initial_state(y0, owner, vehicles[9], vehicles[10],
                                                      max_step)
     for c in prange(chunks.shape[0]):
-        _run_chunk(c, chunks, ys, ts, hs, logs, steps, status, vehicles, tyres, decel, tol,
-                   max_steps, max_step, switch_speed, explicit_tol)
+        _run_chunk(c, chunks, ys, ts, hs, logs, steps, status, vehicles, tyres, decel, owner,
+                   tol, max_steps, max_step, switch_speed, explicit_tol)
     return ys, ts, status == 1
 
 
 @njit
-def batch_kernel_serial(y0, vehicles, tyres, decel, chunks, tol, max_steps, max_step,
+def batch_kernel_serial(y0, vehicles, tyres, decel, owner, chunks, tol, max_steps, max_step,
                         switch_speed, explicit_tol):
     """:func:`batch_kernel` on the calling thread, chunk after chunk: for batches where a
     parallel region only adds its start-up and, on a busy machine, its waiting."""
-    ys, ts, hs, logs, steps, status = _initial_state(y0, chunks, vehicles[9], vehicles[10],
+    ys, ts, hs, logs, steps, status = _initial_state(y0, owner, vehicles[9], vehicles[10],
                                                      max_step)
     for c in range(chunks.shape[0]):
-        _run_chunk(c, chunks, ys, ts, hs, logs, steps, status, vehicles, tyres, decel, tol,
-                   max_steps, max_step, switch_speed, explicit_tol)
+        _run_chunk(c, chunks, ys, ts, hs, logs, steps, status, vehicles, tyres, decel, owner,
+                   tol, max_steps, max_step, switch_speed, explicit_tol)
     return ys, ts, status == 1
 
 
@@ -660,8 +695,13 @@ def derivative_at(point, heading, i, wheels, mass, inertia, eps, jac, transfer):
     a, b, locked, mu, mu_long, mu_lat, kappa2, lambda2, cos_steer, sin_steer, static, tx, \
         ty = wheels
     table = _new_table(a, b, static, tx, ty)
+    body = np.zeros((_BODY_ROWS, LANES))
+    one = np.ones(1)
     for lane in range(LANES):
         _fill_lane(table, lane, i, mu, mu_long, mu_lat, kappa2, lambda2, cos_steer, sin_steer)
+        _fill_vehicle(table, body, lane, 0, a.reshape(1, 4), b.reshape(1, 4),
+                      static.reshape(1, 4), tx.reshape(1, 4), ty.reshape(1, 4), mass * one,
+                      inertia * one, eps * one, one, one)
     start = np.zeros((8, LANES))
     cs0 = np.zeros((2, LANES))
     cs = np.zeros((2, LANES))
@@ -672,8 +712,8 @@ def derivative_at(point, heading, i, wheels, mass, inertia, eps, jac, transfer):
     _stage_heading(point, start, cs0, cs)
     k = np.zeros((8, LANES))
     jmat = np.zeros((9, LANES))
-    _derivative(point, cs, table, locked, eps * eps, mass, inertia, jac, transfer, k, jmat,
-                np.zeros((8, LANES)), np.zeros((7, 4, LANES)))
+    _derivative(point, cs, table, locked, body, jac, transfer, k, jmat, np.zeros((8, LANES)),
+                np.zeros((7, 4, LANES)))
     return k, jmat
 
 

@@ -209,20 +209,30 @@ def record_kernel_time(n: int, serial: bool, seconds: float) -> None:
         (1.0 - TIMING_WEIGHT) * entry[key] + TIMING_WEIGHT * per)
 
 
-def kernel_chunks(sizes, threads: int, serial: bool) -> np.ndarray:
+def kernel_chunks(sizes, threads: int, serial: bool, kinds=None) -> np.ndarray:
     """The kernel's chunks (C, 3): rows (vehicle, first, end) over batches of these sizes,
-    laid end to end. On the calling thread one chunk per vehicle; in parallel a few chunks per
+    laid end to end. Consecutive vehicles of the same kind (``kinds``, one hashable per
+    vehicle: which wheels slide, whether loads transfer; all different if None) share
+    chunks, whose lanes then take either vehicle's trajectories: the row's vehicle is the
+    first of its pack. On the calling thread one chunk per pack; in parallel a few chunks per
     thread (at least one per thread while there are trajectories for it), shared among the
-    vehicles by their sizes, each chunk wanting several lanes' worth of work."""
+    packs by their sizes, each chunk wanting several lanes' worth of work."""
+    kinds = list(range(len(sizes))) if kinds is None else list(kinds)
+    packs = []  # (first vehicle, first row, size)
+    first = 0
+    for vehicle, size in enumerate(sizes):
+        if packs and kinds[vehicle] == kinds[packs[-1][0]] and packs[-1][2] > 0 and size > 0:
+            packs[-1] = (packs[-1][0], packs[-1][1], packs[-1][2] + size)
+        else:
+            packs.append((vehicle, first, size))
+        first += size
     n = sum(sizes)
     target = max(threads, min(4 * threads, n // (4 * LANES)))
     rows = []
-    first = 0
-    for vehicle, size in enumerate(sizes):
+    for vehicle, start, size in packs:
         count = 1 if serial else max(1, min(size, round(target * size / max(n, 1))))
         for k in range(count):
-            rows.append((vehicle, first + k * size // count, first + (k + 1) * size // count))
-        first += size
+            rows.append((vehicle, start + k * size // count, start + (k + 1) * size // count))
     return np.array(rows, dtype=np.int64).reshape(-1, 3)
 
 
@@ -259,8 +269,11 @@ def compiled_arguments(batches, tolerance, max_steps, max_step, serial=None):
                 np.array([float(conditions.rest_speed) for _, _, conditions in batches]),
                 np.array([float(conditions.rest_yaw_rate) for _, _, conditions in batches]),
                 rows("load_transfer", np.bool_))
-    chunks = kernel_chunks(sizes, threads, serial)
-    args = (y, vehicles, tyres, decel, chunks, float(tolerance), int(max_steps),
+    kinds = [(tuple(bool(x) for x in model.locked), bool(model.load_transfer))
+             for model in models]
+    chunks = kernel_chunks(sizes, threads, serial, kinds)
+    owner = np.repeat(np.arange(len(sizes), dtype=np.int64), sizes)
+    args = (y, vehicles, tyres, decel, owner, chunks, float(tolerance), int(max_steps),
             float(max_step), SWITCH_SPEED, float(tolerance) * EXPLICIT_TOLERANCE_FACTOR)
     return args, serial
 

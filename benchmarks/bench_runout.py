@@ -9,8 +9,8 @@ position and heading differences between the batch and the reference over the re
     python benchmarks/bench_runout.py [--n 10000] [--small 16,64] [--n-ref 20] [--tolerance T]
                                       [--backend B] [--baseline REF] [--json PATH]
 
-``--baseline main`` first runs the same measurements on the package of another commit (a
-temporary git worktree of it, its compiled kernel cached under ~/.cache/crashfit-bench), then
+``--baseline main`` first runs the same measurements on the package of another commit (its
+``src`` exported to ~/.cache/crashfit-bench/<commit>, its compiled kernel cached there), then
 on this one, and prints the ratios of the rates: old against new in one invocation.
 
 After the first calls (which fill a cold cache) it times a command's overhead before its
@@ -110,29 +110,28 @@ def strip_option(words, option):
 
 
 def run_on_commit(commit, script, words):
-    """Run ``script`` with ``words`` (and ``--json``) on the package of ``commit``, checked
-    out into a temporary git worktree, with its compiled kernel cached in
-    ~/.cache/crashfit-bench/<commit>; returns the script's JSON, and the commit."""
+    """Run ``script`` with ``words`` (and ``--json``) on the package of ``commit``: its
+    ``src`` tree exported (git archive) to ~/.cache/crashfit-bench/<commit>, where its
+    compiled kernel is cached too, so that only the first such run compiles it. Returns the
+    script's JSON, and the commit."""
     root = Path(script).resolve().parents[1]
     sha = subprocess.run(["git", "-C", str(root), "rev-parse", commit], capture_output=True,
                          text=True, check=True).stdout.strip()
-    cache = Path.home() / ".cache" / "crashfit-bench" / sha
-    cache.mkdir(parents=True, exist_ok=True)
+    home = Path.home() / ".cache" / "crashfit-bench" / sha
+    tree = home / "tree"
+    if not (tree / "src").is_dir():
+        tree.mkdir(parents=True, exist_ok=True)
+        archive = subprocess.run(["git", "-C", str(root), "archive", sha, "src"],
+                                 capture_output=True, check=True).stdout
+        subprocess.run(["tar", "-x", "-C", str(tree)], input=archive, check=True)
     with tempfile.TemporaryDirectory() as scratch:
-        tree = Path(scratch) / "tree"
-        subprocess.run(["git", "-C", str(root), "worktree", "add", "--detach", "--quiet",
-                        str(tree), sha], check=True)
-        try:
-            out = Path(scratch) / "rates.json"
-            env = dict(os.environ, PYTHONPATH=str(tree / "src"), NUMBA_CACHE_DIR=str(cache))
-            print(f"--- {commit} ({sha[:10]}), this script on its package")
-            sys.stdout.flush()
-            subprocess.run([sys.executable, str(Path(script).resolve()), *words, "--json",
-                            str(out)], env=env, check=True)
-            result = json.loads(out.read_text())
-        finally:
-            subprocess.run(["git", "-C", str(root), "worktree", "remove", "--force",
-                            str(tree)], check=False)
+        out = Path(scratch) / "rates.json"
+        env = dict(os.environ, PYTHONPATH=str(tree / "src"), NUMBA_CACHE_DIR=str(home / "numba"))
+        print(f"--- {commit} ({sha[:10]}), this script on its package")
+        sys.stdout.flush()
+        subprocess.run([sys.executable, str(Path(script).resolve()), *words, "--json",
+                        str(out)], env=env, check=True)
+        result = json.loads(out.read_text())
     print("--- this tree")
     result["commit"] = sha
     return result

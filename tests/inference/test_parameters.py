@@ -48,19 +48,17 @@ def test_metadata_names_units_and_dimensions():
     assert input_dimension("stiffness_b_1") == "stiffness_b"
 
 
-def test_loguniform_pseudo_residual_is_minus_its_log_density():
-    """0.5 r^2 differs from -log p by a constant across the support, and is finite at lo."""
+def test_loguniform_enters_least_squares_as_box_bounds_only():
+    """Flat in log x, a loguniform gives no pseudo-residual; its support bounds the solve, and
+    the log prior the samplers use still carries its 1/x density."""
     from crashfit.case.priors import Prior
 
     prior = Prior("loguniform", (0.5, 40.0))
     registry = ParameterRegistry.from_case(t_bone_case(speed_1=prior))
     column = registry.index("speed_1")
-    speeds = np.array([0.5, 0.7, 3.0, 9.6, 39.9])
-    theta = np.tile(registry.medians(), (speeds.size, 1))
-    theta[:, column] = speeds
-    r = registry.prior_pseudo_residuals(theta)
-    assert r.shape == (speeds.size, 2)  # speed_1 and normal_angle
-    half_square = 0.5 * r[:, 0] ** 2
-    np.testing.assert_allclose(half_square + prior.logpdf(speeds),
-                               half_square[0] + prior.logpdf(speeds[0]), rtol=0, atol=1e-12)
-    assert r[0, 0] == pytest.approx(1.0)
+    assert (registry.lower[column], registry.upper[column]) == (0.5, 40.0)
+    theta = np.tile(registry.medians(), (3, 1))
+    theta[:, column] = [0.5, 3.0, 39.9]
+    assert registry.prior_pseudo_residuals(theta).shape == (3, 1)  # normal_angle only
+    log_prior = registry.log_prior(theta)
+    np.testing.assert_allclose(log_prior - log_prior[0], -np.log(theta[:, column] / 0.5))

@@ -3,7 +3,8 @@
 Residuals are the whitened evidence residuals plus the priors as pseudo-observations
 (``ParameterRegistry.prior_pseudo_residuals``) and, with a run-out discrepancy, the
 pseudo-residuals of its normaliser (``Posterior.normaliser_residuals``); uniform priors enter
-as box bounds, loguniform priors as box bounds and the pseudo-residual of their 1/x density.
+and loguniform priors as box bounds only (loguniform is flat in log x, and priors of positive
+scales enter through the density of log x: ``ParameterRegistry.prior_pseudo_residuals``).
 Starting points: the convex momentum solution when given, the prior medians, and draws from the
 prior.
 The Jacobian is a forward-difference one, evaluated in ONE vectorized forward call per iterate.

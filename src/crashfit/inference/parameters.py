@@ -142,12 +142,12 @@ class ParameterRegistry:
         """Priors as pseudo-observations for least squares: sqrt(-2 log p) up to a constant.
 
         Normal and truncated normal give (x - mean) / sd, lognormal (log x - log median) /
-        sd_log (the normal of log x; its Jacobian 1/x is not included); a uniform prior gives
-        no column (its bounds enter least squares as box bounds). A loguniform prior's density
-        1 / (x log(hi/lo)) is not flat in x: it gives sqrt(1 + 2 log(x / lo)), whose half
-        square is minus its log density up to a constant (the 1 keeps the derivative finite at
-        lo), on top of its box bounds, so the cost stays minus the log posterior in x that the
-        samplers draw from.
+        sd_log. A prior of a positive scale (lognormal, loguniform) enters through the density
+        of log x, without the Jacobian 1/x: so loguniform, flat in log x, gives no column, as
+        uniform gives none; the bounds of both enter least squares as box bounds. (With the
+        Jacobian a loguniform would pull a weakly determined speed to its lower bound and, in
+        the Gauss-Newton curvature, pose as information it does not carry.) The samplers draw
+        from the posterior in x, Jacobian included (``log_prior``).
         """
         theta = np.atleast_2d(theta)
         columns = []
@@ -157,9 +157,6 @@ class ParameterRegistry:
                 columns.append((x - prior.params[0]) / prior.params[1])
             elif prior.kind == "lognormal":
                 columns.append(np.log(np.maximum(x, 1e-300) / prior.params[0]) / prior.params[1])
-            elif prior.kind == "loguniform":
-                ratio = np.maximum(x, prior.params[0]) / prior.params[0]
-                columns.append(np.sqrt(1.0 + 2.0 * np.log(ratio)))
         return np.column_stack(columns) if columns else np.zeros((theta.shape[0], 0))
 
 

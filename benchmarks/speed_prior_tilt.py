@@ -2,17 +2,23 @@
 
 For each bundled case with truth, the posterior of one scenario is computed by importance
 sampling from the prior (weights = likelihood; the departure and crush posteriors are broad
-enough for this, effective sample sizes in the thousands), twice: with the case's Campbell
-stiffness prior, and with A and B fixed at the prior means (App. D's class values). Each is
-also reweighted to remove the tilt that the priors put on the energy loss: the weights are
+enough for this, effective sample sizes in the thousands), once per variant family
+(``--variants``): with the case's own priors ("campbell", its Campbell stiffness prior), with A
+and B fixed at the prior means ("fixed", App. D's class values), and the speed variants below.
+Each is also reweighted to remove the tilt that the priors put on the energy loss: the weights are
 divided by the density of log E_L under prior x likelihood-without-the-crush-energy (a
 weighted histogram), which makes that density flat, so that the crush energy alone places E_L.
+(In the separation scenario the separation velocities constrain E_L themselves, so there the
+"tilt removed" weights divide out evidence, not a prior, and effective sample sizes are in the
+hundreds.)
 It prints, per case, the error of the posterior-mean delta-V of both vehicles (% of measured),
-the posterior median of log E_L and the effective sample size, and per variant the median
-absolute error over the vehicles.
+the posterior median of log E_L and the effective sample size, the tilt slope (d log density /
+d log E_L of prior x likelihood-without-the-crush-energy, over the central 80 % of the
+posterior's log E_L), and per variant the median absolute error over the vehicles.
 
-The "loguniform speeds" variants keep the Campbell prior and give every unknown impact speed
-the prior loguniform(0.5, 40) m/s instead of the case's: independent log-uniform speeds are
+The "uniform speeds" and "loguniform speeds" variants keep the Campbell prior and give every
+unknown impact speed the prior uniform(0, 40) or loguniform(0.5, 40) m/s, whatever the case
+file gives (the bundled cases give the uniform one): independent log-uniform speeds are
 flat along the overall speed scale, and E_L scales as its square at fixed restitution and
 geometry, so log E_L is then nearly flat (no tilt to divide out) within the bounds. Bounds,
 chosen before this benchmark was run: 40 m/s is the upper bound the cases already have
@@ -20,7 +26,7 @@ chosen before this benchmark was run: 40 m/s is the upper bound the cases alread
 which a car counts as moving, below walking pace and an automatic's idle creep.
 
     python benchmarks/speed_prior_tilt.py [--scenario departure] [--draws 400000]
-        [--variants fixed,campbell,loguniform]
+        [--variants fixed,campbell,uniform,loguniform]
 """
 
 from __future__ import annotations
@@ -37,7 +43,7 @@ from crashfit.case.priors import Prior
 from crashfit.inference.forward import ForwardModel
 from crashfit.inference.likelihood import Posterior
 
-FAMILIES = ("fixed", "campbell", "loguniform speeds")
+FAMILIES = ("fixed", "campbell", "uniform speeds", "loguniform speeds")
 #: bounds of the log-uniform speed prior (m/s), set before any run: see the module docstring
 LOGUNIFORM_SPEEDS = (0.5, 40.0)
 
@@ -58,18 +64,21 @@ def fixed_stiffness(case):
     return dataclasses.replace(case, inputs=inputs, vehicles=tuple(vehicles))
 
 
-def loguniform_speeds(case, bounds=LOGUNIFORM_SPEEDS):
-    """``case`` with every unknown impact speed given the prior loguniform(*bounds)."""
-    speeds = {name: Prior("loguniform", bounds) for name in case.unknowns()
-              if name.startswith("speed_")}
-    return case.with_values(**speeds)
+def with_speed_prior(case, prior):
+    """``case`` with every unknown impact speed given ``prior``."""
+    return case.with_values(**{name: prior for name in case.unknowns()
+                               if name.startswith("speed_")})
 
 
 def family_case(base, family):
+    """The case of one variant family: "fixed" stiffness, the case's own priors ("campbell"),
+    or the Campbell prior with uniform(0, 40) or loguniform(0.5, 40) m/s speeds."""
     if family == "fixed":
         return fixed_stiffness(base)
+    if family == "uniform speeds":
+        return with_speed_prior(base, Prior("uniform", (0.0, 40.0)))
     if family == "loguniform speeds":
-        return loguniform_speeds(base)
+        return with_speed_prior(base, Prior("loguniform", LOGUNIFORM_SPEEDS))
     return base
 
 
@@ -112,12 +121,28 @@ def variant_weights(log_likelihood, log_likelihood_without, log_energy):
     return weights, np.where(weights > 0, weights / np.maximum(density[index], 1e-12), 0.0)
 
 
+def tilt_slope(log_energy, log_likelihood, log_likelihood_without):
+    """Slope of the log density of log E_L under prior x likelihood-without-the-crush-energy,
+    fitted over the central 80 % of the posterior's log E_L: the tilt the crush energy meets."""
+    weights = np.exp(log_likelihood - np.max(log_likelihood))
+    others = np.exp(log_likelihood_without - np.max(log_likelihood_without))
+    order = np.argsort(log_energy)
+    cumulative = np.cumsum(weights[order])
+    low, high = np.interp([0.1 * cumulative[-1], 0.9 * cumulative[-1]], cumulative,
+                          log_energy[order])
+    edges = np.linspace(low, high, 9)
+    density, _ = np.histogram(log_energy, edges, weights=others, density=True)
+    middle = 0.5 * (edges[1:] + edges[:-1])
+    keep = density > 0
+    return float(np.polyfit(middle[keep], np.log(density[keep]), 1)[0])
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scenario", default="departure")
     parser.add_argument("--draws", type=int, default=400000)
-    parser.add_argument("--variants", default="fixed,campbell,loguniform",
-                        help="comma-separated families: fixed, campbell, loguniform")
+    parser.add_argument("--variants", default="fixed,campbell,uniform,loguniform",
+                        help="comma-separated families: fixed, campbell, uniform, loguniform")
     args = parser.parse_args(argv)
     families = [f for f in FAMILIES if f.split()[0] in args.variants.split(",")]
     errors = {name: [] for f in families for name in (f, f"{f}, tilt removed")}
@@ -132,6 +157,7 @@ def main(argv=None):
             case = family_case(base, label)
             log_l, log_l_without, delta_v, log_energy = importance_draws(case, args.draws)
             plain, flat = variant_weights(log_l, log_l_without, log_energy)
+            cells.append(f"{label} tilt slope {tilt_slope(log_energy, log_l, log_l_without):.2f}")
             for name, w in ((label, plain), (f"{label}, tilt removed", flat)):
                 error = 100 * ((w[:, None] * delta_v).sum(0) / w.sum() / measured - 1)
                 errors[name].extend(np.abs(error).tolist())

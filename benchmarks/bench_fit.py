@@ -158,7 +158,7 @@ def main() -> None:
             best = min(modes["single thread"], modes["every core"])
             print(f"posterior call, {size} walkers: " + ", ".join(
                 f"{mode} {ms:.2f} ms" for mode, ms in modes.items())
-                  + f" (before / best now: {modes['before'] / best:.2f})")
+                  + f" (chosen / best of the two: {modes['chosen'] / best:.2f})")
     start = time.perf_counter()
     initial, convex = convex_start(case)
     convex_time = time.perf_counter() - start

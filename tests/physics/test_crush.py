@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import example, given
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
@@ -95,6 +95,7 @@ def test_reversing_the_profile(depths, width, a, b):
 
 @given(st.floats(0.0, 1.0), st.integers(2, 7), widths, st.floats(0.1, 10.0), stiffness_as,
        stiffness_bs)
+@example(2.2e-313, 5, 1.0, 1.0, 3.0e4, 1.0e6)  # a subnormal depth: its moments lose their digits
 def test_uniform_profile_linear_in_width(depth, n, width, scale, a, b):
     profile = np.full(n, depth)
     base = crush_energy(profile, width, a, b).energy

@@ -185,8 +185,14 @@ def crush_energy_moments_under_depth_error(depths, width, stiffness_a, stiffness
     return mean, variance
 
 
+#: Smallest crush area (m^2) whose centroid ratios are computed: the smallest normal double.
+#: Below it the moments are subnormal and their ratio has lost its digits (a profile of depth
+#: 2e-313 m gave an offset of 4e-11 m); such a profile is treated as uncrushed.
+_SMALLEST_AREA = float(np.finfo(float).tiny)
+
+
 def _centroid(moments: CrushMoments):
-    has_area = moments.area > 0
+    has_area = moments.area >= _SMALLEST_AREA
     safe = np.where(has_area, moments.area, 1.0)
     offset = np.where(has_area, moments.first_moment / safe, 0.0)
     depth = np.where(has_area, moments.half_square / safe, 0.0)

@@ -95,3 +95,20 @@ def test_rest_positions_alone_recover_the_speeds_through_the_run_out():
     z = (fit.best - truth) / fit.standard_errors
     assert np.all(np.abs(z) < 3), dict(zip(fit.names, z.round(2), strict=True))
     assert fit.standard_errors[0] < 1.0  # rest positions pin the impact speed of vehicle 1
+
+
+def test_result_of_a_large_thinned_ensemble_builds_without_a_transposition_warning():
+    """A thinned ensemble keeps more chains (walkers) than draws; the arrays are (chain, draw)
+    by construction, so arviz's guess that they were passed transposed must not reach the
+    user, and the dims must stay as given."""
+    import warnings
+
+    draws = np.random.default_rng(0).normal(10.0, 1.0, size=(68, 21))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        result = Result.build(parameters={"speed_1": draws}, derived={"delta_v_1": draws / 2},
+                              predictive={"rest_pose_1": np.zeros((68, 21, 3))},
+                              observed={"rest_pose_1": np.zeros(3)}, attrs={"evidence": []})
+    posterior = result.idata.posterior
+    assert posterior.sizes["chain"] == 68 and posterior.sizes["draw"] == 21
+    np.testing.assert_array_equal(posterior["speed_1"].values, draws)

@@ -15,6 +15,7 @@ import math
 import os
 import tempfile
 import uuid
+import warnings
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -194,12 +195,17 @@ class Result:
         posterior = {**derived, **parameters}
         # evidence may share a name with a parameter (``speed_1``: an EDR speed and the
         # unknown impact speed), so the component dims apply to the evidence groups only
-        idata = az.from_dict(posterior=posterior)
-        idata.extend(az.from_dict(
-            posterior_predictive=predictive,
-            observed_data=observed,
-            dims={name: [f"{name}_component"] for name in predictive},
-        ))
+        with warnings.catch_warnings():
+            # a thinned ensemble has more chains than draws; the arrays are (chain, draw) by
+            # construction, so arviz's guess that they were passed transposed is wrong
+            warnings.filterwarnings("ignore", message=r"More chains \(\d+\) than draws",
+                                    category=UserWarning)
+            idata = az.from_dict(posterior=posterior)
+            idata.extend(az.from_dict(
+                posterior_predictive=predictive,
+                observed_data=observed,
+                dims={name: [f"{name}_component"] for name in predictive},
+            ))
         result = cls(idata)
         result.set_attrs({**attrs, "parameters": list(parameters),
                           "derived": [name for name in derived if name not in parameters]})

@@ -7,9 +7,19 @@ import math
 
 import numpy as np
 import pytest
+import runout_cases
 from hypothesis import HealthCheck, example, given, reject, settings
 from hypothesis import strategies as st
-from runout_cases import LOCKED, MIDWAY, MIXED, ONE_LOCKED, SEDAN, batch, pose_errors
+from runout_cases import (
+    LOCKED,
+    MIDWAY,
+    MIXED,
+    ONE_LOCKED,
+    SEDAN,
+    batch,
+    interpreted_compiled_kernel,
+    pose_errors,
+)
 
 from crashfit.physics import runout, tires
 from crashfit.physics.runout import (
@@ -25,7 +35,12 @@ from crashfit.physics.runout import (
     wheel_loads,
     wheel_positions,
 )
-from crashfit.physics.runout.control import REST_TIME_RESOLUTION, error_norm
+from crashfit.physics.runout.control import (
+    REST_TIME_RESOLUTION,
+    error_norm,
+    rest_clock,
+    rest_measure,
+)
 from crashfit.physics.runout.dynamics import turn_by_series
 from crashfit.physics.runout.model import prepare
 from crashfit.physics.vehicle import Vehicle
@@ -268,6 +283,98 @@ def test_straight_slide_rest_time_and_distance_match_the_closed_form(backend, sp
     assert abs(res.time_to_rest - ref.time_to_rest) <= rest_time_bound(tolerance, decel,
                                                                        conditions)
     assert np.allclose(res.rest_pose, ref.rest_pose, atol=tolerance)
+
+
+#: Rest crossings left unresolved, as a secant that does not settle would leave them: with no
+#: resolution ever reached, after all REST_LOCATION_TRIES trials, or after a single trial from
+#: the rest measure's linear interpolation (the fallback first guess), often far off.
+UNRESOLVED = {"all trials": ({"REST_TIME_RESOLUTION": -1.0}, False),
+              "one trial from the linear guess": ({"REST_TIME_RESOLUTION": -1.0,
+                                                   "REST_LOCATION_TRIES": 1}, True)}
+
+
+def kernel_run(backend, conditions, y0, tolerance, patch, linear_first_guess, monkeypatch):
+    """(final states (8, n), times, at rest) of one kernel on SEDAN, with the rest location's
+    constants patched. The compiled kernel takes module constants as constants at compile
+    time, so its code runs interpreted here (``runout_cases.interpreted_compiled_kernel``)."""
+    if backend == "numba":
+        return interpreted_compiled_kernel(conditions, y0, tolerance, patch,
+                                           linear_first_guess)
+    for name, value in patch.items():
+        monkeypatch.setattr(numpy_kernel, name, value)
+    if linear_first_guess:
+        monkeypatch.setattr(numpy_kernel, "first_rest_fraction",
+                            lambda clock0, rate0, clock_rest, span, linear: linear)
+    model = prepare(SEDAN, getattr(runout_cases, conditions))
+    rest_speed = getattr(runout_cases, conditions).rest_speed
+    rest_yaw_rate = getattr(runout_cases, conditions).rest_yaw_rate
+    states, times, rest, _ = numpy_kernel.run(model, y0, rest_speed, rest_yaw_rate, tolerance,
+                                              4000, 2.0, False)
+    return states, times, rest
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+@pytest.mark.parametrize("forcing", sorted(UNRESOLVED))
+def test_an_unresolved_rest_crossing_gives_a_state_at_rest_at_its_own_time(backend, forcing,
+                                                                          monkeypatch):
+    """Straight skids on four locked wheels whose rest crossing is not resolved: the state
+    returned is at rest, and the rest time is that state's time on the closed form (the rest
+    clock falls at mu g, sliding_rest), at or after the crossing and within the step that
+    reached it. Starts below SWITCH_SPEED: Rosenbrock throughout in both kernels; at a
+    tolerance of 1e-6 m the integrator's own error in time is under 0.5 us."""
+    patch, linear_first_guess = UNRESOLVED[forcing]
+    speeds = np.array([0.05, 0.3, 0.5, 0.8, 1.0, 1.2, 1.7, 1.9])
+    zeros = np.zeros_like(speeds)
+    y0 = [speeds, zeros, zeros, zeros + 0.4, zeros, zeros, zeros, zeros]
+    states, times, rest = kernel_run(backend, "LOCKED", y0, 1e-6, patch, linear_first_guess,
+                                     monkeypatch)
+    conditions = LOCKED
+    eps, decel = conditions.slip_speed_width, conditions.friction * GRAVITY
+    assert rest.all()
+    assert np.all(rest_measure(states[0], states[1], states[2], 1.0 / conditions.rest_speed,
+                               1.0 / conditions.rest_yaw_rate) <= 0.0)
+
+    def clock(v):
+        return rest_clock(v / conditions.rest_speed - 1.0, conditions.rest_speed, eps)
+
+    state_time = (clock(speeds) - clock(np.hypot(states[0], states[1]))) / decel
+    crossing = np.array([sliding_rest(v, decel, conditions)[0] for v in speeds])
+    assert np.all(np.abs(times - state_time) <= 1e-6)
+    assert np.all(times >= crossing - 1e-6)
+    assert np.all(times <= crossing + 2 * eps / decel)  # the step's length: rest_step_limit
+    if linear_first_guess:  # the guess is off: some rest times are the step's end, not the
+        assert np.any(times - crossing > 2 * REST_TIME_RESOLUTION)  # crossing
+
+
+@pytest.mark.parametrize("conditions", [ONE_LOCKED, MIXED], ids=["one locked", "mixed"])
+def test_locate_rest_left_unresolved_gives_the_earliest_trial_at_rest(conditions,
+                                                                      monkeypatch):
+    """``numpy_kernel.locate_rest`` on the steps that reached rest in turning run-outs, again
+    with no resolution reachable: the fraction is the bracket's upper end, at or after the
+    crossing it locates when it can, and the state is the trial step's to that fraction,
+    at rest."""
+    located = numpy_kernel.locate_rest
+    calls = []
+
+    def record(*args):
+        out = located(*args)
+        calls.append((args, out[0].copy()))
+        return out
+
+    monkeypatch.setattr(numpy_kernel, "locate_rest", record)
+    pose, vel, yaw = batch(12, seed=7, speed_max=10.0)
+    simulate_runout(SEDAN, pose, vel, yaw, conditions, backend="numpy")
+    assert sum(len(resolved) for _, resolved in calls) == 12
+    monkeypatch.setattr(numpy_kernel, "REST_TIME_RESOLUTION", -1.0)
+    for args, resolved in calls:
+        y0, _, span, _, _, _, wheels, sample, rest_speed, rest_yaw_rate = args
+        fraction, state = located(*args)
+        assert np.all(rest_measure(state[0], state[1], state[2], 1.0 / rest_speed,
+                                   1.0 / rest_yaw_rate) <= 0.0)
+        assert np.all((fraction > 0.0) & (fraction <= 1.0))
+        assert np.all(fraction >= resolved - REST_TIME_RESOLUTION / span)
+        trial, _ = numpy_kernel.rosenbrock_step(y0, fraction * span, wheels, sample)
+        assert np.allclose(state, trial, rtol=1e-12, atol=1e-15)
 
 
 @pytest.mark.parametrize("yaw_rate", [-6.0, -2.5, 1.0, 4.0])

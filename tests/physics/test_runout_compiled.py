@@ -73,6 +73,39 @@ def test_compiled_right_hand_side_and_jacobian_match_the_numpy_ones():
                                atol=1e-12 * np.abs(expected_jac).max())
 
 
+def test_the_compiled_kernel_leaves_an_unresolved_rest_crossing_at_rest():
+    """Turning run-outs whose rest crossing is never resolved (no resolution reachable, all
+    REST_LOCATION_TRIES trials taken), in the compiled kernel's code run interpreted (module
+    constants are compile-time constants in compiled code): every final state at rest, its
+    time the bracket's upper end, at or after the crossing the unpatched kernel locates; as in
+    the numpy kernel (test_runout.py). Unpatched, the interpreted code gives the compiled
+    kernel's rest times."""
+    pytest.importorskip("numba")
+    from runout_cases import interpreted_compiled_kernel
+
+    from crashfit.physics.runout import simulate
+    from crashfit.physics.runout.control import REST_TIME_RESOLUTION, rest_measure
+
+    pose, vel, yaw = batch(6, seed=21, speed_max=6.0)
+    y0 = simulate._initial(pose, vel, yaw)
+    for name in ("ONE_LOCKED", "MIXED"):
+        conditions = {"ONE_LOCKED": ONE_LOCKED, "MIXED": MIXED}[name]
+        tolerance = runout.default_tolerance("numba")
+        _, located, _ = interpreted_compiled_kernel(name, y0, tolerance)
+        states, times, rest = interpreted_compiled_kernel(
+            name, y0, tolerance, {"REST_TIME_RESOLUTION": -1.0})
+        assert rest.all()
+        assert np.all(rest_measure(states[0], states[1], states[2], 1.0 / conditions.rest_speed,
+                                   1.0 / conditions.rest_yaw_rate) <= 0.0)
+        # at or after the crossing; on these states the eight secant trials close the
+        # bracket to within the resolution
+        assert np.all(times >= located - REST_TIME_RESOLUTION)
+        assert np.all(times <= located + REST_TIME_RESOLUTION)
+        assert np.any(times != located)
+        compiled = simulate_runout(SEDAN, pose, vel, yaw, conditions, backend="numba")
+        np.testing.assert_allclose(compiled.time_to_rest, located, rtol=0, atol=1e-9)
+
+
 # ------------------------------------------------------------------------------ disk cache
 
 _PROCESS = """

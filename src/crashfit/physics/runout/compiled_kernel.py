@@ -406,6 +406,7 @@ def _run_phase(ids, ys, ts, hs, logs, steps, status, wheels, decel, owner, first
     clock_a = np.zeros(LANES)
     theta_lo = np.zeros(LANES)
     theta_hi = np.ones(LANES)
+    rest_y = np.zeros((8, LANES))  # the state at theta_hi, the earliest trial at rest
     tries = np.zeros(LANES, dtype=np.int64)
     y[0, :] = 1.0  # idle lanes: a harmless moving state
     cs0[0, :] = 1.0  # the cosine and sine of each lane's heading
@@ -533,19 +534,29 @@ def _run_phase(ids, ys, ts, hs, logs, steps, status, wheels, decel, owner, first
                 clock = rest_clock(g1, rest_speed, eps)
                 if g1 <= 0.0:
                     theta_hi[lane] = theta[lane]
+                    for q in range(8):
+                        rest_y[q, lane] = point[q, lane]
                 else:
                     theta_lo[lane] = theta[lane]
                 following = next_rest_fraction(theta_a[lane], clock_a[lane], theta[lane],
                                                clock, clock_rest, theta_lo[lane],
                                                theta_hi[lane])
                 tries[lane] += 1
-                if (abs(following - theta[lane]) * span[lane] <= REST_TIME_RESOLUTION
-                        or tries[lane] >= REST_LOCATION_TRIES):
-                    for q in range(8):
+                if abs(following - theta[lane]) * span[lane] <= REST_TIME_RESOLUTION:
+                    for q in range(8):  # resolved: the next fraction, the last trial's state
                         y[q, lane] = point[q, lane]
                     cs0[0, lane] = cs[0, lane]
                     cs0[1, lane] = cs[1, lane]
                     t[lane] += following * span[lane]
+                    h[lane] = span[lane]
+                    locating[lane] = False
+                    status[i] = 1
+                elif tries[lane] >= REST_LOCATION_TRIES:
+                    for q in range(8):  # not resolved: the earliest trial at rest
+                        y[q, lane] = rest_y[q, lane]
+                    cs0[0, lane] = math.cos(y[3, lane])
+                    cs0[1, lane] = math.sin(y[3, lane])
+                    t[lane] += theta_hi[lane] * span[lane]
                     h[lane] = span[lane]
                     locating[lane] = False
                     status[i] = 1
@@ -572,6 +583,8 @@ def _run_phase(ids, ys, ts, hs, logs, steps, status, wheels, decel, owner, first
                     clock_a[lane] = clock0
                     theta_lo[lane] = 0.0
                     theta_hi[lane] = 1.0
+                    for q in range(8):  # the full step's end state, at rest
+                        rest_y[q, lane] = point[q, lane]
                     tries[lane] = 0
                     locating[lane] = True
                     h[lane] = theta[lane] * span[lane]

@@ -258,10 +258,12 @@ def run(model: Model, y0, rest_speed, rest_yaw_rate, tolerance, max_steps, max_s
         steps += 1
         start = derivatives(y, wheels, sample, jac=True)
         g0 = measure(y)
+        g0_rate = rest_measure_rate(y[0], y[1], y[2], start[0][0], start[0][1], start[0][2],
+                                    inv_rest_speed, inv_rest_yaw)
         with np.errstate(divide="ignore", invalid="ignore"):  # no long step into the tail
-            h = np.minimum(h, rest_step_limit(g0, rest_clock_rate(g0, rest_measure_rate(
-                y[0], y[1], y[2], start[0][0], start[0][1], start[0][2], inv_rest_speed,
-                inv_rest_yaw), rest_speed, model.eps), rest_speed, model.eps))
+            h = np.minimum(h, rest_step_limit(g0, rest_clock_rate(g0, g0_rate, rest_speed,
+                                                                  model.eps),
+                                              rest_speed, model.eps))
         y_new, err = rosenbrock_step(y, h, wheels, sample, start)
         speed = np.sqrt(y[0] * y[0] + y[1] * y[1])
         ratio = error_norm(*err, speed, sample["inv_decel"][0]) * inv_tol
@@ -286,8 +288,9 @@ def run(model: Model, y0, rest_speed, rest_yaw_rate, tolerance, max_steps, max_s
             if k.size:
                 part = {key: (arr[:, k] if arr.shape[-1] > 1 else arr)
                         for key, arr in sample.items()}
-                theta[k], rest_state = locate_rest(y_start[:, k], h[k], g0[k], theta[k],
-                                                   wheels, part, rest_speed, rest_yaw_rate)
+                theta[k], rest_state = locate_rest(y_start[:, k], y[:, k], h[k], g0[k],
+                                                   g0_rate[k], theta[k], wheels, part,
+                                                   rest_speed, rest_yaw_rate)
                 y = y.copy()
                 y[:, k] = rest_state
             t = np.where(done, t_start + theta * h, t)
@@ -302,29 +305,32 @@ def run(model: Model, y0, rest_speed, rest_yaw_rate, tolerance, max_steps, max_s
     return out_state, out_time, out_rest, path
 
 
-def locate_rest(y0, span, g0, linear, wheels: Wheels, sample, rest_speed, rest_yaw_rate):
-    """The rest crossing within steps of length ``span`` from y0 (8, n) (rest measure g0 at
-    the start) that reached rest: (fraction of the step, state there (8, n)).
+def locate_rest(y0, y1, span, g0, g0_rate, linear, wheels: Wheels, sample, rest_speed,
+                rest_yaw_rate):
+    """The rest crossing within steps of length ``span`` from y0 (8, n) (rest measure g0 and
+    its rate g0_rate at the start) to y1 (8, n), at rest: (fraction of the step, state there
+    (8, n)).
 
     A long step's end state says little about when rest came: near rest the regularised slip
     law decays exponentially (time constant eps / (mu g)), which a long stiffly accurate step
     damps to nothing. The crossing is found by trial steps from the start on the rest clock
     (``control.rest_clock``, linear in time under the sliding law): a Newton step from the
     start's derivative, then secants through the trials inside the bracket they leave, to
-    ``REST_TIME_RESOLUTION``. The compiled kernel runs the same iteration lane by lane."""
+    ``REST_TIME_RESOLUTION``: the next fraction with the last trial's state. A crossing not
+    resolved in ``REST_LOCATION_TRIES`` trials is the bracket's upper end, the earliest trial
+    at rest (y1 at fraction 1 before any), with its state: the state returned is at rest,
+    and the fraction is its own. The compiled kernel runs the same iteration lane by lane."""
     eps = wheels.model.eps
     inv_rest_speed, inv_rest_yaw = 1.0 / rest_speed, 1.0 / rest_yaw_rate
-    deriv, _ = derivatives(y0, wheels, sample)
     with np.errstate(divide="ignore", invalid="ignore"):
         clock_a = rest_clock(g0, rest_speed, eps)
         clock_rest = rest_clock(0.0, rest_speed, eps)
-        rate = rest_clock_rate(g0, rest_measure_rate(y0[0], y0[1], y0[2], deriv[0], deriv[1],
-                                                     deriv[2], inv_rest_speed, inv_rest_yaw),
-                               rest_speed, eps)
+        rate = rest_clock_rate(g0, g0_rate, rest_speed, eps)
         theta = first_rest_fraction(clock_a, rate, clock_rest, span, linear)
         theta_a = np.zeros_like(theta)
         lo, hi = np.zeros_like(theta), np.ones_like(theta)
-        fraction, state = theta.copy(), y0.copy()
+        hi_state = y1.copy()  # the state at hi
+        fraction, state = theta.copy(), y1.copy()
         pending = np.ones(theta.shape, dtype=bool)
         for _ in range(REST_LOCATION_TRIES):
             trial, _ = rosenbrock_step(y0, theta * span, wheels, sample)
@@ -333,13 +339,17 @@ def locate_rest(y0, span, g0, linear, wheels: Wheels, sample, rest_speed, rest_y
             below = g <= 0.0
             lo = np.where(below, lo, theta)
             hi = np.where(below, theta, hi)
+            hi_state[:, below] = trial[:, below]
             following = next_rest_fraction(theta_a, clock_a, theta, clock, clock_rest, lo, hi)
-            state[:, pending] = trial[:, pending]
-            fraction[pending] = following[pending]
-            pending &= np.abs(following - theta) * span > REST_TIME_RESOLUTION
+            resolved = pending & (np.abs(following - theta) * span <= REST_TIME_RESOLUTION)
+            state[:, resolved] = trial[:, resolved]
+            fraction[resolved] = following[resolved]
+            pending &= ~resolved
             if not pending.any():
                 break
             theta_a, clock_a, theta = theta, clock, following
+        fraction[pending] = hi[pending]  # not resolved: the earliest trial at rest
+        state[:, pending] = hi_state[:, pending]
     return fraction, state
 
 

@@ -258,9 +258,9 @@ def run(model: Model, y0, rest_speed, rest_yaw_rate, tolerance, max_steps, max_s
         steps += 1
         start = derivatives(y, wheels, sample, jac=True)
         g0 = measure(y)
-        g0_rate = rest_measure_rate(y[0], y[1], y[2], start[0][0], start[0][1], start[0][2],
-                                    inv_rest_speed, inv_rest_yaw)
         with np.errstate(divide="ignore", invalid="ignore"):  # no long step into the tail
+            g0_rate = rest_measure_rate(y[0], y[1], y[2], start[0][0], start[0][1],
+                                        start[0][2], inv_rest_speed, inv_rest_yaw)
             h = np.minimum(h, rest_step_limit(g0, rest_clock_rate(g0, g0_rate, rest_speed,
                                                                   model.eps),
                                               rest_speed, model.eps))

@@ -24,6 +24,7 @@ from crashfit.inference.forward import CAMPBELL_QUANTITIES, DERIVED_QUANTITIES, 
 from crashfit.inference.likelihood import Posterior
 from crashfit.inference.lsq import LeastSquaresFit, fit_least_squares
 from crashfit.inference.mcmc import mode_masses
+from crashfit.inference.rest_turns import turn_shares, turn_warnings
 from crashfit.inference.result import Result
 from crashfit.inference.runout_discrepancy import RunoutDiscrepancy
 from crashfit.inference.samplers import check_walkers, run_sampler
@@ -145,6 +146,10 @@ def fit_case(case, settings: FitSettings = FitSettings(), *, initial=None) -> Re
                           observed=observed, attrs={})
     summary = result.summary_dict()
     diagnostics = diagnose(summary, registry.names, sampler_info, lsq, feasible_fraction)
+    rest_turns = turn_shares(case.evidence, predictions)
+    if rest_turns:
+        diagnostics["rest_turns"] = rest_turns
+        diagnostics["warnings"] += turn_warnings(rest_turns)
     diagnostics["warnings"] += covariance_notes
     wall_time = time.perf_counter() - started
     attrs = {

@@ -240,6 +240,11 @@ def report_context(result, units: str = "si") -> dict:
     if "max_abs_residual_sd" in diagnostics:
         sampler_rows.append(("largest best-fit residual (sd)",
                              diagnostics["max_abs_residual_sd"]))
+    for name, entries in (diagnostics.get("rest_turns") or {}).items():
+        sampler_rows.append((f"{name}: rotation from the start of the run-out to rest, per "
+                             f"turn on which the draws reach the measured heading",
+                             ", ".join(f"{entry['rotation_deg']:.0f} deg: "
+                                       f"{100 * entry['share']:.1f} %" for entry in entries)))
     posterior = result.idata.posterior
     first = attrs.get("parameters", [None])[0]
     chains = int(posterior.sizes.get("chain", 0))

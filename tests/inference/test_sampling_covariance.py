@@ -1,5 +1,10 @@
 """The linearised covariance of method "lsq": checked on its correlation matrix, repaired and
-warned about in crashfit's own words (never numpy's "not symmetric positive-semidefinite")."""
+warned about in crashfit's own words (never numpy's "not symmetric positive-semidefinite").
+
+numpy's own check reconstructs the matrix from its SVD and compares it with absolute and
+relative tolerances of 1e-8; whether a matrix with columns on scales from 0.1 to 1e6 passes it
+depends on the numpy and LAPACK build (earlier builds flagged the matrices below, numpy 2.4.6 does
+not), so crashfit checks the correlation matrix itself and draws with numpy's check off."""
 
 import warnings
 
@@ -31,15 +36,6 @@ def test_mixed_scales_pass_unchanged_and_quietly(seed):
         warnings.simplefilter("error")
         np.random.default_rng(0).multivariate_normal(np.zeros(6), checked, size=5,
                                                      method="svd", check_valid="ignore")
-
-
-def test_numpy_alone_would_flag_such_a_matrix():
-    """The reason for the scale-aware check: numpy's absolute tolerance misreads scale."""
-    cov = _covariance(1, [1e6, 1.0, 0.5, 2.0, 1e3, 0.1])
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        np.random.default_rng(0).multivariate_normal(np.zeros(6), cov, size=5, method="svd")
-    assert any("positive-semidefinite" in str(w.message) for w in caught)
 
 
 def test_an_indefinite_matrix_is_repaired_and_said():

@@ -15,7 +15,8 @@ steps, no ESS in the stopping rule; ``de`` is today's default (the same moves, c
 50 steps, ESS >= 1000 in the rule); ``de+independence`` adds the independence move;
 ``pmc+independence`` is the batch sampler (crashfit.inference.batch_sampler: an adapted
 proposal, then i-SIR chains whose proposals are evaluated in calls of thousands of states),
-for which the importance ESS and Pareto k of its proposal are printed too.
+for which the importance ESS and Pareto k of its proposal are printed too. ``NAME/wN`` runs
+sampler NAME with N walkers (``--samplers de,de/w36``: the default walkers against 36).
 """
 
 from __future__ import annotations
@@ -49,6 +50,15 @@ CONFIGURATIONS = {
 }
 
 
+def configuration(name: str) -> dict | None:
+    """run_sampler keywords of ``name``: a CONFIGURATIONS key, optionally with ``/wN`` for N
+    walkers (e.g. ``de/w36``); None when it is neither."""
+    base, _, walkers = name.partition("/w")
+    if base not in CONFIGURATIONS or (walkers and not walkers.isdigit()):
+        return None
+    return {**CONFIGURATIONS[base], **({"walkers": int(walkers)} if walkers else {})}
+
+
 def synthetic_at_measured_speeds(case, seed: int):
     """``case`` with its evidence simulated at the measured speeds (``case.truth``) and every
     other unknown at its prior median, with noise at the evidence's sds (seeded)."""
@@ -63,9 +73,16 @@ def synthetic_at_measured_speeds(case, seed: int):
         raise SystemExit(f"no synthetic case at the measured speeds: {exc}") from None
 
 
+def delta_v(posterior, theta) -> dict:
+    """Both delta-Vs of ``theta`` (N, P): the quantities the fit's stopping rule monitors
+    beside the parameters, as ``crashfit fit`` has it."""
+    predictions = posterior.forward(theta, runout=False)
+    return {f"delta_v_{i}": predictions[f"delta_v_{i}"] for i in (1, 2)}
+
+
 def worst_diagnostics(posterior, run):
     """(largest R-hat, smallest bulk ESS) over the parameters and both delta-Vs; the
-    delta-V means."""
+    delta-V means and sds."""
     chain = run.chain  # (walkers, draws, P)
     predictions = posterior.forward(chain.reshape(-1, chain.shape[-1]), runout=False)
     columns = [chain[:, :, j] for j in range(chain.shape[-1])]
@@ -73,7 +90,7 @@ def worst_diagnostics(posterior, run):
     for i in (1, 2):
         draws = predictions[f"delta_v_{i}"].reshape(chain.shape[:2])
         columns.append(draws)
-        means[i] = float(draws.mean())
+        means[i] = (float(draws.mean()), float(draws.std()))
     rhat = max(float(az.rhat(column)) for column in columns)
     ess = min(float(az.ess(column, method="bulk")) for column in columns)
     return rhat, ess, means
@@ -129,7 +146,8 @@ def main() -> None:
     parser.add_argument("--synthetic", action="store_true")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--samplers", default="de,de+independence,de@500",
-                        help=f"comma-separated, from {', '.join(CONFIGURATIONS)}")
+                        help=f"comma-separated, from {', '.join(CONFIGURATIONS)}; NAME/wN "
+                             f"runs NAME with N walkers")
     parser.add_argument("--max-steps", type=int, default=20000)
     parser.add_argument("--posterior-rates", action="store_true",
                         help="only time posterior calls at batch 16, 64 and 8192")
@@ -138,7 +156,7 @@ def main() -> None:
     parser.add_argument("--json", default=None, help="with --posterior-rates: write them")
     args = parser.parse_args()
     samplers = [name for name in args.samplers.split(",") if name]
-    unknown = [name for name in samplers if name not in CONFIGURATIONS]
+    unknown = [name for name in samplers if configuration(name) is None]
     if unknown:
         parser.error(f"--samplers: unknown {', '.join(unknown)}")
     case = load_case(args.case).with_scenario(args.scenario)
@@ -172,7 +190,8 @@ def main() -> None:
     for name in samplers:
         start = time.perf_counter()
         run = run_sampler(posterior, lsq, seed=args.seed, progress=False,
-                          max_steps=args.max_steps, **CONFIGURATIONS[name])
+                          max_steps=args.max_steps, monitor=lambda theta: delta_v(posterior, theta),
+                          **configuration(name))
         times[name] = wall = time.perf_counter() - start
         rates[name] = run.forward_evaluations / wall
         rhat, ess, means = worst_diagnostics(posterior, run)
@@ -191,7 +210,8 @@ def main() -> None:
                   f"({p['adaptation_evaluations']:,} evaluations); on the chains' "
                   f"{p['draws']:,} proposals: importance ESS {p['importance_ess']:.0f} "
                   f"({100 * p['importance_ess_share']:.2f} %), Pareto k {p['pareto_k']:.2f}")
-        print(f"  delta_v_1 mean {means[1]:.2f} m/s, delta_v_2 mean {means[2]:.2f} m/s"
+        print(f"  delta_v_1 mean {means[1][0]:.3f} sd {means[1][1]:.3f} m/s, delta_v_2 mean "
+              f"{means[2][0]:.3f} sd {means[2][1]:.3f} m/s"
               + (f" (truth {case.truth['delta_v_1']:.2f}, {case.truth['delta_v_2']:.2f})"
                  if args.synthetic else ""))
     first = samplers[0]

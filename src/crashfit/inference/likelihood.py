@@ -167,16 +167,26 @@ class Posterior:
                    for sd, scale, present in self._rest_scales(predictions)]
         return np.concatenate(columns, axis=1) if columns else np.zeros((n, 0))
 
-    def log_prob(self, theta: np.ndarray) -> np.ndarray:
-        """Vectorized log posterior density for emcee (``vectorize=True``)."""
+    def log_parts(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(log prior, log likelihood) of theta (N, P), both -inf outside the support or where
+        infeasible: the tempered sampler weighs the two apart."""
         theta = np.atleast_2d(theta)
-        out = np.full(theta.shape[0], -np.inf)
+        prior = np.full(theta.shape[0], -np.inf)
+        likelihood = np.full(theta.shape[0], -np.inf)
         inside = self.registry.in_support(theta)
         if not inside.any():
-            return out
+            return prior, likelihood
         predictions = self.forward(theta[inside])
         with np.errstate(all="ignore"):
-            value = self.registry.log_prior(theta[inside]) + self.log_likelihood(predictions)
-        good = predictions["feasible"] & np.isfinite(value)
-        out[np.flatnonzero(inside)[good]] = value[good]
-        return out
+            log_prior = self.registry.log_prior(theta[inside])
+            log_likelihood = self.log_likelihood(predictions)
+        good = (predictions["feasible"] & np.isfinite(log_prior)
+                & np.isfinite(log_likelihood))
+        where = np.flatnonzero(inside)[good]
+        prior[where], likelihood[where] = log_prior[good], log_likelihood[good]
+        return prior, likelihood
+
+    def log_prob(self, theta: np.ndarray) -> np.ndarray:
+        """Vectorized log posterior density for emcee (``vectorize=True``)."""
+        prior, likelihood = self.log_parts(theta)
+        return prior + likelihood

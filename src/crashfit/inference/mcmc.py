@@ -59,6 +59,8 @@ class SamplerRun:
     independence_share: float = 0.0  #: share of independence moves in the kept chain
     #: the independence proposal's diagnostics ("pmc+independence"): importance ESS, Pareto k
     proposal: dict = field(default_factory=dict)
+    #: the tempered sampler's ladder and acceptances ("de+tempering")
+    tempering: dict = field(default_factory=dict)
 
 
 def initial_walkers(posterior: Posterior, fit: LeastSquaresFit, walkers: int,

@@ -37,6 +37,10 @@ RHAT_LIMIT = 1.01
 ESS_LIMIT = 400
 
 
+#: the kind of chain each sampler runs other than emcee's ensembles (``sampler`` in the Result)
+SAMPLER_KINDS = {"pmc+independence": "i-SIR", "de+tempering": "tempered ensembles"}
+
+
 @dataclass(frozen=True)
 class FitSettings:
     method: str = "mcmc"  #: "mcmc" or "lsq"
@@ -90,8 +94,9 @@ def fit_case(case, settings: FitSettings = FitSettings(), *, initial=None) -> Re
                            progress=settings.progress, sampler=settings.sampler)
         chain = run.chain
         sampler_info = {
-            # emcee's ensemble moves, or the batch sampler's i-SIR chains (batch_sampler.py)
-            "sampler": "emcee" if run.sampler != "pmc+independence" else "i-SIR",
+            # emcee's ensemble moves, the batch sampler's i-SIR chains (batch_sampler.py) or
+            # the tempered ensembles (tempering.py)
+            "sampler": SAMPLER_KINDS.get(run.sampler, "emcee"),
             "moves": run.sampler, "warmup": run.warmup,
             "independence_share": run.independence_share,
             "walkers": run.walkers, "steps": run.steps,
@@ -103,6 +108,8 @@ def fit_case(case, settings: FitSettings = FitSettings(), *, initial=None) -> Re
         }
         if run.proposal:  # the batch sampler's proposal: importance ESS, Pareto k
             sampler_info["proposal"] = run.proposal
+        if run.tempering:  # the tempered sampler's ladder and acceptances
+            sampler_info["tempering"] = run.tempering
         masses = mode_masses(run.chain.reshape(-1, registry.size), lsq.modes, registry)
         sampler_info["mode_mass"] = [float(m) for m in masses]
     elif settings.method == "lsq":
@@ -297,7 +304,7 @@ def diagnose(summary: dict, names, sampler_info: dict, lsq: LeastSquaresFit,
         if s["ess_bulk"] is not None and s["ess_bulk"] < ESS_LIMIT:
             warnings.append(f"{name}: bulk ESS {s['ess_bulk']:.0f} < {ESS_LIMIT}: too few "
                             f"independent draws for stable intervals")
-    if sampler_info.get("sampler") in ("emcee", "i-SIR"):
+    if sampler_info.get("sampler") in ("emcee", *SAMPLER_KINDS.values()):
         if not sampler_info["converged_50_tau"]:
             warnings.append(f"the chain ({sampler_info['steps']} steps) is shorter than 50 "
                             f"autocorrelation times: the step budget ran out")

@@ -1,15 +1,16 @@
-"""Every MCMC sampler behind one call: emcee's ensembles (``crashfit.inference.mcmc``) and the
-batch sampler (``crashfit.inference.batch_sampler``)."""
+"""Every MCMC sampler behind one call: emcee's ensembles (``crashfit.inference.mcmc``), the
+batch sampler (``crashfit.inference.batch_sampler``) and the tempered ensembles
+(``crashfit.inference.tempering``)."""
 
 from __future__ import annotations
 
 from crashfit.errors import InputError
-from crashfit.inference import batch_sampler, mcmc
+from crashfit.inference import batch_sampler, mcmc, tempering
 from crashfit.inference.mcmc import SamplerRun
 
 __all__ = ["SAMPLERS", "check_walkers", "run_sampler"]
 
-SAMPLERS = mcmc.SAMPLERS + (batch_sampler.SAMPLER,)
+SAMPLERS = mcmc.SAMPLERS + (batch_sampler.SAMPLER, tempering.SAMPLER)
 
 
 def _known(sampler: str) -> None:
@@ -31,12 +32,18 @@ def run_sampler(posterior, fit, *, sampler: str = "de", seed: int = 0,
                 progress: bool | None = None) -> SamplerRun:
     """Sample the posterior with ``sampler``, under the stopping rule every sampler shares
     (> 50 autocorrelation times, R-hat and bulk ESS on the parameters and ``monitor``'s
-    quantities). ``check_every`` and ``progress`` concern emcee's samplers only."""
+    quantities). ``check_every`` concerns emcee's and the tempered samplers, ``progress``
+    emcee's only."""
     _known(sampler)
     if sampler == batch_sampler.SAMPLER:
         return batch_sampler.run_batch_sampler(
             posterior, fit, seed=seed, walkers=walkers, max_steps=max_steps,
             rhat_target=rhat_target, ess_target=ess_target, monitor=monitor)
+    if sampler == tempering.SAMPLER:
+        return tempering.run_tempered(
+            posterior, fit, seed=seed, walkers=walkers, max_steps=max_steps,
+            check_every=check_every, rhat_target=rhat_target, ess_target=ess_target,
+            monitor=monitor)
     return mcmc.run_mcmc(posterior, fit, seed=seed, walkers=walkers, max_steps=max_steps,
                          check_every=check_every, rhat_target=rhat_target,
                          ess_target=ess_target, monitor=monitor, progress=progress,

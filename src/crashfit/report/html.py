@@ -234,6 +234,15 @@ def report_context(result, units: str = "si") -> dict:
                              f"{proposal['draws']} ({share:.2f} %)"))
         sampler_rows.append(("independence proposal: Pareto k (below 0.7 is reliable)",
                              proposal["pareto_k"]))
+    tempering = settings.get("tempering") or {}
+    if tempering:  # the tempered sampler: its ladder, and how often each rung moved
+        sampler_rows.append(("tempering: inverse temperatures (beta)",
+                             ", ".join(format_number(b) for b in tempering["betas"])))
+        sampler_rows.append(("tempering: acceptance of the moves, per temperature",
+                             ", ".join(format_number(a) for a in tempering["acceptance"])))
+        sampler_rows.append(("tempering: acceptance of the exchanges, per neighbouring pair",
+                             ", ".join(format_number(a)
+                                       for a in tempering["exchange_acceptance"])))
     if "feasible_fraction" in diagnostics:
         sampler_rows.append(("share of posterior draws that are physically feasible",
                              diagnostics["feasible_fraction"]))

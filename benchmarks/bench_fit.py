@@ -44,6 +44,7 @@ ROOT = Path(__file__).resolve().parents[1]
 #: The samplers the benchmark can time: run_sampler keywords.
 CONFIGURATIONS = {
     "de+independence": dict(sampler="de+independence"),
+    "de+tempering": dict(sampler="de+tempering"),
     "pmc+independence": dict(sampler="pmc+independence"),
     "de": dict(sampler="de"),
     "de@500": dict(sampler="de", check_every=500, ess_target=0.0),
@@ -210,6 +211,11 @@ def main() -> None:
                   f"({p['adaptation_evaluations']:,} evaluations); on the chains' "
                   f"{p['draws']:,} proposals: importance ESS {p['importance_ess']:.0f} "
                   f"({100 * p['importance_ess_share']:.2f} %), Pareto k {p['pareto_k']:.2f}")
+        if run.tempering:
+            t = run.tempering
+            print(f"  tempering: betas {', '.join(f'{b:.3g}' for b in t['betas'])}; move "
+                  f"acceptance {', '.join(f'{a:.3f}' for a in t['acceptance'])}; exchange "
+                  f"acceptance {', '.join(f'{a:.3f}' for a in t['exchange_acceptance'])}")
         print(f"  delta_v_1 mean {means[1][0]:.3f} sd {means[1][1]:.3f} m/s, delta_v_2 mean "
               f"{means[2][0]:.3f} sd {means[2][1]:.3f} m/s"
               + (f" (truth {case.truth['delta_v_1']:.2f}, {case.truth['delta_v_2']:.2f})"

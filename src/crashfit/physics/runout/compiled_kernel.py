@@ -360,13 +360,17 @@ def _new_table(a, b, static, tx, ty):
 
 
 @njit(**_INLINE)
-def _run_phase(ids, ys, ts, hs, logs, steps, status, wheels, decel, owner, first_vehicle,
-               tol, max_steps, max_step, switch_speed, explicit_tol, explicit, transfer):
+def _run_phase(ids, ys, ts, hs, logs, steps, status, counts, sweeps, wheels, decel, owner,
+               first_vehicle, tol, max_steps, max_step, switch_speed, explicit_tol, explicit,
+               transfer):
     """Carry the trajectories ``ids`` through one phase, LANES at a time: the explicit pair
     while above ``switch_speed`` (``explicit``), else the Rosenbrock scheme to rest.
     Per-trajectory state, read and written: ys (n, 8), time ts, step hs, controller memory
-    logs, step count steps, status (0 moving, 1 at rest, 2 out of steps). Trajectory i is
-    vehicle owner[i]'s; idle lanes hold ``first_vehicle``."""
+    logs, step count steps, status (0 moving, 1 at rest, 2 out of steps), and the tallies
+    counts (n, 4) (accepted and rejected steps of the explicit pair, then of the Rosenbrock
+    scheme; the steps that locate rest are the rest of ``steps``) and sweeps (2,) (passes
+    over the lanes in the explicit and the Rosenbrock phase). Trajectory i is vehicle
+    owner[i]'s; idle lanes hold ``first_vehicle``."""
     a, b, locked, mu, mu_long, mu_lat, kappa2, lambda2, cos_steer, sin_steer, static, tx, \
         ty, mass, inertia, eps_of, rest_speed_of, rest_yaw_of = wheels
     inv_tol = 1.0 / (explicit_tol if explicit else tol)
@@ -455,6 +459,7 @@ def _run_phase(ids, ys, ts, hs, logs, steps, status, wheels, decel, owner, first
                 break
         if active == 0:
             break
+        sweeps[0 if explicit else 1] += 1
         for lane in range(LANES):
             g0[lane] = rest_measure(y[0, lane], y[1, lane], y[2, lane],
                                     body[_BODY_INV_REST_SPEED, lane],
@@ -556,6 +561,7 @@ def _run_phase(ids, ys, ts, hs, logs, steps, status, wheels, decel, owner, first
                     h[lane] = following * span[lane]
                 continue
             accept = ratio[lane] <= 1.0
+            counts[i, (0 if explicit else 2) + (0 if accept else 1)] += 1
             if accept and g1 <= 0.0:
                 if explicit:  # rest is located by the Rosenbrock phase: a shorter step
                     known[lane] = 1
@@ -591,21 +597,23 @@ def _run_phase(ids, ys, ts, hs, logs, steps, status, wheels, decel, owner, first
 
 
 @njit(**_OPTIONS)
-def _phase_fixed_loads(ids, ys, ts, hs, logs, steps, status, wheels, decel, owner,
-                       first_vehicle, tol, max_steps, max_step, switch_speed, explicit_tol,
-                       explicit):
+def _phase_fixed_loads(ids, ys, ts, hs, logs, steps, status, counts, sweeps, wheels, decel,
+                       owner, first_vehicle, tol, max_steps, max_step, switch_speed,
+                       explicit_tol, explicit):
     """One phase with static loads (load transfer compiled out)."""
-    _run_phase(ids, ys, ts, hs, logs, steps, status, wheels, decel, owner, first_vehicle, tol,
-               max_steps, max_step, switch_speed, explicit_tol, explicit, False)
+    _run_phase(ids, ys, ts, hs, logs, steps, status, counts, sweeps, wheels, decel, owner,
+               first_vehicle, tol, max_steps, max_step, switch_speed, explicit_tol, explicit,
+               False)
 
 
 @njit(**_OPTIONS)
-def _phase_load_transfer(ids, ys, ts, hs, logs, steps, status, wheels, decel, owner,
-                         first_vehicle, tol, max_steps, max_step, switch_speed, explicit_tol,
-                         explicit):
+def _phase_load_transfer(ids, ys, ts, hs, logs, steps, status, counts, sweeps, wheels,
+                         decel, owner, first_vehicle, tol, max_steps, max_step, switch_speed,
+                         explicit_tol, explicit):
     """One phase with load transfer."""
-    _run_phase(ids, ys, ts, hs, logs, steps, status, wheels, decel, owner, first_vehicle, tol,
-               max_steps, max_step, switch_speed, explicit_tol, explicit, True)
+    _run_phase(ids, ys, ts, hs, logs, steps, status, counts, sweeps, wheels, decel, owner,
+               first_vehicle, tol, max_steps, max_step, switch_speed, explicit_tol, explicit,
+               True)
 
 
 @njit(**_INLINE)
@@ -619,17 +627,18 @@ def _initial_state(y0, owner, rest_speed, rest_yaw, max_step):
     logs = np.zeros(n)
     steps = np.zeros(n, dtype=np.int64)
     status = np.zeros(n, dtype=np.int64)
+    counts = np.zeros((n, 4), dtype=np.int64)
     for i in range(n):
         o = owner[i]
         if rest_measure(y0[i, 0], y0[i, 1], y0[i, 2], 1.0 / rest_speed[o],
                         1.0 / rest_yaw[o]) <= 0.0:
             status[i] = 1
-    return ys, ts, hs, logs, steps, status
+    return ys, ts, hs, logs, steps, status, counts
 
 
 @njit(**_INLINE)
-def _run_chunk(c, chunks, ys, ts, hs, logs, steps, status, vehicles, tyres, decel, owner,
-               tol, max_steps, max_step, switch_speed, explicit_tol):
+def _run_chunk(c, chunks, ys, ts, hs, logs, steps, status, counts, sweeps, vehicles, tyres,
+               decel, owner, tol, max_steps, max_step, switch_speed, explicit_tol):
     """Chunk c's trajectories (rows ``chunks[c, 1]`` to ``chunks[c, 2]``, of vehicles whose
     wheels slide or roll and whose loads transfer as those of vehicle ``chunks[c, 0]``)
     through the explicit phase, then the Rosenbrock phase (a trajectory does not go back to
@@ -644,18 +653,23 @@ def _run_chunk(c, chunks, ys, ts, hs, logs, steps, status, vehicles, tyres, dece
               static, tx, ty, mass, inertia, eps, rest_speed, rest_yaw)
     for explicit in (True, False):
         if transfer[g]:
-            _phase_load_transfer(ids, ys, ts, hs, logs, steps, status, wheels, decel, owner, g,
-                                 tol, max_steps, max_step, switch_speed, explicit_tol,
-                                 explicit)
+            _phase_load_transfer(ids, ys, ts, hs, logs, steps, status, counts, sweeps[c],
+                                 wheels, decel, owner, g, tol, max_steps, max_step,
+                                 switch_speed, explicit_tol, explicit)
         else:
-            _phase_fixed_loads(ids, ys, ts, hs, logs, steps, status, wheels, decel, owner, g,
-                               tol, max_steps, max_step, switch_speed, explicit_tol, explicit)
+            _phase_fixed_loads(ids, ys, ts, hs, logs, steps, status, counts, sweeps[c],
+                               wheels, decel, owner, g, tol, max_steps, max_step,
+                               switch_speed, explicit_tol, explicit)
 
 
 @njit(parallel=True)
 def batch_kernel(y0, vehicles, tyres, decel, owner, chunks, tol, max_steps, max_step,
                  switch_speed, explicit_tol):
-    """All trajectories y0 (n, 8) to rest: (final states, times, at rest).
+    """All trajectories y0 (n, 8) to rest: (final states, times, at rest, tallies). The
+    tallies are the step attempts per trajectory (n,), their kinds (n, 4: accepted and
+    rejected explicit steps, accepted and rejected Rosenbrock steps; the attempts left over
+    located rest) and the passes over the lanes per chunk (C, 2: explicit, Rosenbrock), for
+    the benchmarks (``bench_runout_cost.py``).
 
     The trajectories of several vehicles run in one call: ``vehicles`` holds one row per
     vehicle (wheel positions, locked flags, static loads, load-transfer coefficients (each
@@ -665,12 +679,13 @@ def batch_kernel(y0, vehicles, tyres, decel, owner, chunks, tol, max_steps, max_
     (C, 3) rows are (vehicle, first, end): the chunks run in parallel, each over vehicles
     whose wheels slide or roll alike.
     """
-    ys, ts, hs, logs, steps, status = _initial_state(y0, owner, vehicles[9], vehicles[10],
-                                                     max_step)
+    ys, ts, hs, logs, steps, status, counts = _initial_state(y0, owner, vehicles[9],
+                                                             vehicles[10], max_step)
+    sweeps = np.zeros((chunks.shape[0], 2), dtype=np.int64)
     for c in prange(chunks.shape[0]):
-        _run_chunk(c, chunks, ys, ts, hs, logs, steps, status, vehicles, tyres, decel, owner,
-                   tol, max_steps, max_step, switch_speed, explicit_tol)
-    return ys, ts, status == 1
+        _run_chunk(c, chunks, ys, ts, hs, logs, steps, status, counts, sweeps, vehicles, tyres,
+                   decel, owner, tol, max_steps, max_step, switch_speed, explicit_tol)
+    return ys, ts, status == 1, (steps, counts, sweeps)
 
 
 @njit
@@ -678,12 +693,13 @@ def batch_kernel_serial(y0, vehicles, tyres, decel, owner, chunks, tol, max_step
                         switch_speed, explicit_tol):
     """:func:`batch_kernel` on the calling thread, chunk after chunk: for batches where a
     parallel region only adds its start-up and, on a busy machine, its waiting."""
-    ys, ts, hs, logs, steps, status = _initial_state(y0, owner, vehicles[9], vehicles[10],
-                                                     max_step)
+    ys, ts, hs, logs, steps, status, counts = _initial_state(y0, owner, vehicles[9],
+                                                             vehicles[10], max_step)
+    sweeps = np.zeros((chunks.shape[0], 2), dtype=np.int64)
     for c in range(chunks.shape[0]):
-        _run_chunk(c, chunks, ys, ts, hs, logs, steps, status, vehicles, tyres, decel, owner,
-                   tol, max_steps, max_step, switch_speed, explicit_tol)
-    return ys, ts, status == 1
+        _run_chunk(c, chunks, ys, ts, hs, logs, steps, status, counts, sweeps, vehicles, tyres,
+                   decel, owner, tol, max_steps, max_step, switch_speed, explicit_tol)
+    return ys, ts, status == 1, (steps, counts, sweeps)
 
 
 @njit(**_OPTIONS)

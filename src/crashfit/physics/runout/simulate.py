@@ -287,7 +287,7 @@ def compiled_run(batches, tolerance, max_steps, max_step):
     kernel = compiled_kernel.batch_kernel_serial if serial else compiled_kernel.batch_kernel
     kernel_cache.ready(kernel, args, group=compiled_kernel.BATCH_KERNELS)
     started = time.perf_counter()
-    out, times, rest = kernel(*args)
+    out, times, rest, _ = kernel(*args)
     record_kernel_time(len(times), serial, time.perf_counter() - started)
     finals = []
     first = 0

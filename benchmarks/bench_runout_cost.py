@@ -37,6 +37,8 @@ CASES = {"ricsac-06": ROOT / "src/crashfit/data/cases/ricsac-06.toml",
 #: (the first with the velocity Jacobian and one 3x3 inverse).
 EXPLICIT_EVALUATIONS = 6
 ROSENBROCK_EVALUATIONS = 4
+#: Run the trajectories in the order given rather than in ``simulate.lane_order`` (--as-given).
+ORDER_AS_GIVEN = False
 
 
 def benchmark_runs(name, n):
@@ -118,6 +120,8 @@ def kernel_arguments(runs, serial=True):
     args, _ = simulate.compiled_arguments(batches, simulate.DEFAULT_TOLERANCE,
                                           simulate.DEFAULT_MAX_STEPS,
                                           simulate.DEFAULT_MAX_STEP, serial=serial)
+    if hasattr(simulate, "ordered_arguments") and not ORDER_AS_GIVEN:  # as compiled_run runs
+        args, _ = simulate.ordered_arguments(args)
     return args
 
 
@@ -186,8 +190,10 @@ def describe(name, runs, args):
     share_explicit = EXPLICIT_EVALUATIONS * explicit.sum() / max(evaluations.sum(), 1)
     print(f"  evaluations in the explicit phase: {share_explicit:.1%}; rejected attempts: "
           f"{(counts[:, 1].sum() + counts[:, 3].sum()) / max(steps.sum(), 1):.1%}")
-    print(f"  lane occupancy, one call of {n}: explicit {explicit.sum() / max(sweeps[:, 0].sum() * LANES, 1):.2f}, "
-          f"Rosenbrock {(rosen + locate).sum() / max(sweeps[:, 1].sum() * LANES, 1):.2f}")
+    occupancy_explicit = explicit.sum() / max(sweeps[:, 0].sum() * LANES, 1)
+    occupancy_rosenbrock = (rosen + locate).sum() / max(sweeps[:, 1].sum() * LANES, 1)
+    print(f"  lane occupancy, one call of {n}: explicit {occupancy_explicit:.2f}, "
+          f"Rosenbrock {occupancy_rosenbrock:.2f}")
     for walkers in args.walkers:
         per_run = runs[0][1].shape[0]
         used = lanes = 0
@@ -226,7 +232,11 @@ def main(argv=None):
     parser.add_argument("--sets", default="rolling,locked,ricsac-06,ricsac-10")
     parser.add_argument("--phases", action="store_true",
                         help="time each phase (compiles the two phase functions in process)")
+    parser.add_argument("--as-given", action="store_true",
+                        help="the lanes take the trajectories in the order given")
     args = parser.parse_args(argv)
+    global ORDER_AS_GIVEN
+    ORDER_AS_GIVEN = args.as_given
     args.walkers = [int(w) for w in args.walkers.split(",") if w]
     print(f"LANES {LANES}, tolerance {simulate.DEFAULT_TOLERANCE:g} m, load average "
           f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")

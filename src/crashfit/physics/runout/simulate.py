@@ -278,17 +278,73 @@ def compiled_arguments(batches, tolerance, max_steps, max_step, serial=None):
     return args, serial
 
 
+def predicted_cost(y, decel):
+    """A trajectory's predicted share of the kernel's work, for the order of its lanes
+    (``lane_order``): its straight-line run time at the error norm's deceleration scale,
+    speed / decel. On the RICSAC 6 and 10 rest posteriors (prior draws and draws around the
+    least-squares modes) its rank correlation with the measured step attempts was 0.5-0.8,
+    and ordered by it the lanes of calls of 34 walkers were busy 0.80-0.90 of the time against
+    0.59-0.70 in the order given (``benchmarks/bench_runout_cost.py``); the speed alone, or
+    times 1 + |r|, did less well there."""
+    speed = np.hypot(y[:, 0], y[:, 1])
+    return speed / np.broadcast_to(decel, speed.shape)
+
+
+def lane_order(cost, chunks) -> np.ndarray:
+    """A permutation of the trajectories (rows) such that each chunk takes its trajectories
+    in decreasing ``cost`` and the trajectories of a pack (the chunks naming one vehicle)
+    are dealt among its chunks in turn, each chunk keeping its size.
+
+    A chunk runs until its slowest lane is done; lanes that take the longest trajectories
+    first and the short ones last finish together (longest processing time first), so a
+    small batch leaves fewer lanes idle at its end. Results do not depend on the order: each
+    lane's arithmetic is its own."""
+    order = np.arange(len(cost))
+    for vehicle in np.unique(chunks[:, 0]):
+        rows = chunks[chunks[:, 0] == vehicle]
+        rows = rows[np.argsort(rows[:, 1], kind="stable")]
+        first, end = rows[0, 1], rows[-1, 2]
+        ranked = first + np.argsort(-cost[first:end], kind="stable")
+        capacity = rows[:, 2] - rows[:, 1]
+        chunk = np.repeat(np.arange(len(rows)), capacity)  # every place of every chunk
+        place = np.arange(end - first) - np.repeat(rows[:, 1] - first, capacity)
+        dealt = np.lexsort((chunk, place))  # place 0 of each chunk in turn, then place 1, ...
+        order[rows[chunk[dealt], 1] + place[dealt]] = ranked
+    return order
+
+
+def ordered_arguments(args):
+    """The kernel's arguments with its trajectories in ``lane_order`` (the per-trajectory
+    rows of the states, tyres, error scales and owners permuted), and the order."""
+    y, vehicles, tyres, decel, owner, chunks, *rest = args
+    n = y.shape[0]
+    order = lane_order(predicted_cost(y, decel), chunks)
+
+    def permuted(rows):
+        return np.ascontiguousarray(rows[order]) if rows.shape[0] == n and n > 1 else rows
+
+    return (permuted(y), vehicles, tuple(permuted(t) for t in tyres), permuted(decel),
+            permuted(owner), chunks, *rest), order
+
+
 def compiled_run(batches, tolerance, max_steps, max_step):
     """The compiled kernel on ``batches`` ((model, y0, conditions) each), in one call: per
     batch (final states (8, n), times, at rest)."""
     from crashfit.physics.runout import compiled_kernel, kernel_cache
 
     args, serial = compiled_arguments(batches, tolerance, max_steps, max_step)
+    args, order = ordered_arguments(args)
     kernel = compiled_kernel.batch_kernel_serial if serial else compiled_kernel.batch_kernel
     kernel_cache.ready(kernel, args, group=compiled_kernel.BATCH_KERNELS)
     started = time.perf_counter()
-    out, times, rest, _ = kernel(*args)
-    record_kernel_time(len(times), serial, time.perf_counter() - started)
+    ordered_out, ordered_times, ordered_rest, _ = kernel(*args)
+    record_kernel_time(len(ordered_times), serial, time.perf_counter() - started)
+    out = np.empty_like(ordered_out)
+    times = np.empty_like(ordered_times)
+    rest = np.empty_like(ordered_rest)
+    out[order] = ordered_out
+    times[order] = ordered_times
+    rest[order] = ordered_rest
     finals = []
     first = 0
     for _, y0, _ in batches:

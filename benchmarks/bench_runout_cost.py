@@ -6,10 +6,12 @@ per trajectory, the step attempts of each kind (explicit Dormand-Prince steps ac
 rejected, Rosenbrock steps accepted and rejected, trial steps that locate rest), the derivative
 and Jacobian evaluations and 3x3 solves they cost, the lanes' occupancy (attempts over passes
 times ``LANES``) in one batch and in calls of a few walkers, and with ``--phases`` the wall
-time of each phase, per pass over the lanes and per derivative evaluation.
+time of each phase, per pass over the lanes and per derivative evaluation; with
+``--evaluation`` the time of one derivative evaluation alone, per lane.
 
-    python benchmarks/bench_runout_cost.py [--n 4000] [--walkers 34] [--phases]
-                                           [--sets rolling,locked,ricsac-06,ricsac-10]
+    python benchmarks/bench_runout_cost.py [--n 4000] [--walkers 16,34] [--phases]
+                                           [--evaluation] [--as-given]
+                                           [--sets rolling,locked,mixed,ricsac-06,ricsac-10]
 """
 
 from __future__ import annotations
@@ -131,16 +133,18 @@ def tallies(runs, serial=True):
     kernel = compiled_kernel.batch_kernel_serial if serial else compiled_kernel.batch_kernel
     kernel_cache.ready(kernel, args, group=compiled_kernel.BATCH_KERNELS)
     started = time.perf_counter()
-    _, _, _, (steps, counts, sweeps) = kernel(*args)
-    return time.perf_counter() - started, steps, counts, sweeps
+    kernel(*args)
+    wall = time.perf_counter() - started
+    steps, counts, sweeps = args[-1]
+    return wall, steps, counts, sweeps
 
 
 def phase_times(runs, repeats=3):
     """Wall time (s) of the explicit and the Rosenbrock phase of one serial call on ``runs``
     (the phases called one after the other, as ``_run_chunk`` calls them), best of
     ``repeats``, and the passes over the lanes of each."""
-    y0, vehicles, tyres, decel, owner, chunks, tol, max_steps, max_step, switch, explicit_tol = \
-        kernel_arguments(runs, serial=True)
+    y0, vehicles, tyres, decel, owner, chunks, tol, max_steps, max_step, switch, explicit_tol, \
+        _ = kernel_arguments(runs, serial=True)
     a, b, locked, static, tx, ty, mass, inertia, eps, rest_speed, rest_yaw, transfer = vehicles
     best = [np.inf, np.inf]
     sweeps_out = None
@@ -164,6 +168,59 @@ def phase_times(runs, repeats=3):
             best[k] = min(best[k], time.perf_counter() - started)
         sweeps_out = sweeps.sum(axis=0)
     return best, sweeps_out
+
+
+def evaluation_time(conditions, repeats=200_000):
+    """Wall time (s) of one derivative evaluation per lane (the kernel's ``_derivative``, no
+    Jacobian, static loads) on the benchmark vehicle under ``conditions``, by a small compiled
+    loop (compiled in process, some 20 s), best of five."""
+    import math
+
+    from numba import njit
+
+    ck = compiled_kernel
+    model = prepare(VEHICLE, conditions)
+    a, b, locked, mu, ml, ms, k2, l2, cos_s, sin_s, static, tx, ty = ck.wheel_inputs(model)
+
+    @njit(error_model="numpy", fastmath={"contract"})
+    def run(reps, a, b, locked, mu, ml, ms, k2, l2, cos_s, sin_s, static, tx, ty, mass,
+            inertia, eps):
+        table = ck._new_table(a, b, static, tx, ty)
+        body = np.zeros((ck._BODY_ROWS, LANES))
+        one = np.ones(1)
+        for lane in range(LANES):
+            ck._fill_lane(table, lane, 0, mu, ml, ms, k2, l2, cos_s, sin_s)
+            ck._fill_vehicle(table, body, lane, 0, a.reshape(1, 4), b.reshape(1, 4),
+                             static.reshape(1, 4), tx.reshape(1, 4), ty.reshape(1, 4),
+                             mass * one, inertia * one, eps * one, one, one)
+        point = np.zeros((8, LANES))
+        cs = np.zeros((2, LANES))
+        for lane in range(LANES):  # a spinning slide, a different one in each lane
+            point[0, lane] = 10.0 + lane
+            point[1, lane] = 3.0 - lane
+            point[2, lane] = 0.5 + 0.1 * lane
+            cs[0, lane] = math.cos(0.3 * lane)
+            cs[1, lane] = math.sin(0.3 * lane)
+        k = np.zeros((8, LANES))
+        jmat = np.zeros((9, LANES))
+        work = np.zeros((8, LANES))
+        g = np.zeros((7, 4, LANES))
+        total = 0.0
+        for r in range(reps):
+            point[0, r % LANES] += 1e-9
+            ck._derivative(point, cs, table, locked, body, False, False, k, jmat, work, g)
+            total += k[0, 0]
+        return total
+
+    inputs = (a, b, locked, mu, ml, ms, k2, l2, cos_s, sin_s, static, tx, ty,
+              float(model.mass), float(model.inertia), float(model.eps))
+    run(10, *inputs)
+    best = np.inf
+    for _ in range(5):
+        started = time.perf_counter()
+        run(repeats, *inputs)
+        best = min(best, time.perf_counter() - started)
+    return best / repeats / LANES
 
 
 def describe(name, runs, args):
@@ -234,12 +291,18 @@ def main(argv=None):
                         help="time each phase (compiles the two phase functions in process)")
     parser.add_argument("--as-given", action="store_true",
                         help="the lanes take the trajectories in the order given")
+    parser.add_argument("--evaluation", action="store_true",
+                        help="time one derivative evaluation per lane (compiles a small loop)")
     args = parser.parse_args(argv)
     global ORDER_AS_GIVEN
     ORDER_AS_GIVEN = args.as_given
     args.walkers = [int(w) for w in args.walkers.split(",") if w]
     print(f"LANES {LANES}, tolerance {simulate.DEFAULT_TOLERANCE:g} m, load average "
           f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
+    if args.evaluation:
+        for name in ("all locked", "RF locked, others rolling"):
+            print(f"one derivative evaluation, {name}: "
+                  f"{evaluation_time(SCENARIOS[name]) * 1e9:.1f} ns per lane")
     for name in args.sets.split(","):
         if name == "rolling":
             describe("RF locked, others rolling (bench_runout)",

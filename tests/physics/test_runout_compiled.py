@@ -341,3 +341,52 @@ def test_the_kernel_choice_follows_the_measured_times(monkeypatch):
         simulate.record_kernel_time(n, False, 0.25e-3)
     choices = [simulate.run_serially(n, 2) for _ in range(calls)]
     assert choices.count(True) <= calls // (simulate.PROBE_EVERY * 4) + 1
+
+
+@given(sizes=st.lists(st.integers(0, 120), min_size=1, max_size=3),
+       kinds=st.lists(st.integers(0, 1), min_size=3, max_size=3),
+       threads=st.integers(1, 4), serial=st.booleans(), seed=st.integers(0, 2**16))
+def test_the_lane_order_keeps_each_chunk_its_pack_and_size_longest_first(sizes, kinds, threads,
+                                                                         serial, seed):
+    """lane_order permutes the trajectories within each pack of chunks, each chunk keeping its
+    size and taking its trajectories in decreasing predicted cost, the pack's dealt in turn."""
+    from crashfit.physics.runout.simulate import kernel_chunks, lane_order
+
+    chunks = kernel_chunks(sizes, threads, serial, kinds[:len(sizes)])
+    cost = np.random.default_rng(seed).random(sum(sizes))
+    order = lane_order(cost, chunks)
+    assert np.array_equal(np.sort(order), np.arange(sum(sizes)))
+    for vehicle in np.unique(chunks[:, 0]):
+        rows = chunks[chunks[:, 0] == vehicle]
+        first, end = rows[:, 1].min(), rows[:, 2].max()
+        assert np.array_equal(np.sort(order[first:end]), np.arange(first, end))
+        firsts = np.sort([cost[order[f]] for _, f, e in rows if e > f])
+        assert np.array_equal(firsts, np.sort(cost[first:end])[len(cost[first:end])
+                                                                 - len(firsts):])
+    for _, first, end in chunks:
+        assert np.all(np.diff(cost[order[first:end]]) <= 0.0)
+
+
+def test_the_kernel_tallies_its_steps_and_passes():
+    """The compiled kernel's tallies (bench_runout_cost.py): every attempt of a trajectory is
+    an accepted or rejected step of either scheme or a trial that locates rest, and every
+    attempt took a lane of a pass."""
+    pytest.importorskip("numba")
+    from crashfit.physics.runout import compiled_kernel, kernel_cache, simulate
+
+    pose, vel, yaw = batch(40, seed=3)
+    y0 = [vel[:, 0], vel[:, 1], yaw, pose[:, 2], pose[:, 0], pose[:, 1], np.zeros(40),
+          np.zeros(40)]
+    args, _ = simulate.compiled_arguments([(prepare(SEDAN, ONE_LOCKED), y0, ONE_LOCKED)], 2e-4,
+                                          4000, 2.0, serial=True)
+    kernel = compiled_kernel.batch_kernel_serial
+    kernel_cache.ready(kernel, args, group=compiled_kernel.BATCH_KERNELS)
+    _, _, rest = kernel(*args)
+    steps, counts, sweeps = args[-1]
+    assert rest.all()
+    located = steps - counts.sum(axis=1)
+    fast = np.hypot(vel[:, 0], vel[:, 1]) > simulate.SWITCH_SPEED
+    assert np.all(located >= 1) and np.all(counts[:, 2] > 0)
+    assert np.all((counts[:, 0] > 0) == fast) and np.any(fast)
+    assert steps.sum() <= sweeps.sum() * runout.LANES
+    assert sweeps.sum() >= steps.max()

@@ -99,19 +99,28 @@ def rolling_force(v_long, v_lat, limit_long, limit_lat, kappa2, lambda2, eps2, j
     vl2 = v_long * v_long
     vs2 = v_lat * v_lat
     ll2 = limit_long * limit_long
+    lat2 = limit_lat * limit_lat
     rest2 = lambda2 * vs2 + eps2
     dl2 = vl2 + rest2
-    # (N / C)^2 from kappa^2 + lambda^2 = (mu N / C)^2
-    per_limit2 = (kappa2 + lambda2) / (ll2 + limit_lat * limit_lat)
-    left2 = limit_lat * limit_lat + ll2 * rest2 / dl2  # A = (mu_s' N)^2
-    left = np.sqrt(left2)
-    ds2 = vs2 + per_limit2 * left2 * vl2 + eps2
-    gain_long = limit_long / np.sqrt(dl2)
-    gain_lat = left / np.sqrt(ds2)
+    # with A = (mu_s' N)^2 = lat2 + ll2 rest2 / dl2, ds2 = v_s^2 + eps^2 + (N / C)^2 A v_l^2
+    # and (N / C)^2 = (kappa^2 + lambda^2) / (mu N)^2: gain_long = limit_long / sqrt(dl2) and
+    # gain_lat = sqrt(A / ds2) = sqrt(a_dl mu2 / d_dl), free of 1 / dl2, a_dl = A dl2 and
+    # d_dl = mu2 ds2 dl2; both from one square root of dl2 and one division
+    mu2 = ll2 + lat2
+    a_dl = lat2 * dl2 + ll2 * rest2
+    d_dl = (mu2 * (vs2 + eps2)) * dl2 + (kappa2 + lambda2) * a_dl * vl2
+    root_dl = np.sqrt(dl2)
+    inv = 1.0 / (root_dl * d_dl)
+    gain_long = limit_long * d_dl * inv
+    gain_lat = np.sqrt(a_dl * mu2 * root_dl * inv)
     force_long = -gain_long * v_long
     force_lat = -gain_lat * v_lat
     power = gain_long * vl2 + gain_lat * vs2
     if jacobian:
+        per_limit2 = (kappa2 + lambda2) / mu2  # (N / C)^2
+        left2 = a_dl / dl2
+        left = np.sqrt(left2)
+        ds2 = vs2 + per_limit2 * left2 * vl2 + eps2
         # dA/dv_l and dA/dv_s, then dF_s/dv = -(v_s / sqrt(ds2)) (A' / (2 sqrt A)
         # - sqrt(A) ds2' / (2 ds2)) - [v = v_s] sqrt(A) / sqrt(ds2)
         q = 2.0 * ll2 / (dl2 * dl2)
@@ -119,13 +128,14 @@ def rolling_force(v_long, v_lat, limit_long, limit_lat, kappa2, lambda2, eps2, j
         da_s = q * lambda2 * vl2 * v_lat
         dd_l = per_limit2 * (da_l * vl2 + 2.0 * left2 * v_long)
         dd_s = 2.0 * v_lat + per_limit2 * vl2 * da_s
-        scale = v_lat / np.sqrt(ds2)
+        root = np.sqrt(ds2)
+        scale = v_lat / root
         half = 0.5 / left
         return (force_long, force_lat, power,
                 -gain_long * rest2 / dl2,
                 gain_long * v_long * lambda2 * v_lat / dl2,
                 -scale * (da_l * half - 0.5 * left * dd_l / ds2),
-                -scale * (da_s * half - 0.5 * left * dd_s / ds2) - gain_lat)
+                -scale * (da_s * half - 0.5 * left * dd_s / ds2) - left / root)
     return force_long, force_lat, power, 0.0, 0.0, 0.0, 0.0
 
 

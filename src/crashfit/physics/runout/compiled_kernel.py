@@ -255,35 +255,39 @@ def _stage_heading(point, y, cs0, cs):
 
 
 @njit(**_INLINE)
-def _stage_point(point, y, h, weights, stages, scale_by_h):
-    """point = y + sum_j weights[j] stages[j], times h per lane if ``scale_by_h``."""
-    for q in range(8):
+def _stage_point(point, y, h, weights, stages, scale_by_h, rows):
+    """point = y + sum_j weights[j] stages[j], times h per lane if ``scale_by_h``, in the
+    state's first ``rows`` rows: 4 (velocity, yaw rate, heading: all the derivative reads)
+    for a stage point, 8 for a new solution or a right-hand side."""
+    for q in range(rows):
         for lane in range(LANES):
             point[q, lane] = y[q, lane]
     for j in range(weights.shape[0]):
         coef = weights[j]
         if coef != 0.0:
-            for q in range(8):
+            for q in range(rows):
                 for lane in range(LANES):
                     point[q, lane] += (h[lane] * coef if scale_by_h else coef) * stages[
                         j, q, lane]
 
 
 @njit(**_INLINE)
-def _error_ratio(weights, stages, h, y, inv_decel, inv_tol, out):
-    """The error norm of h sum_i weights[i] stages[i], over the tolerance, per lane."""
+def _error_ratio(weights, stages, h, y, inv_decel, inv_tol, out, e):
+    """The error norm of h sum_i weights[i] stages[i], over the tolerance, per lane; ``e``
+    (6, lanes) is scratch. The sums run stage by stage over the lanes, so that the lane
+    loops are innermost and compile to SIMD code."""
+    for q in range(6):
+        for lane in range(LANES):
+            e[q, lane] = 0.0
+    for st in range(weights.shape[0]):
+        wt = weights[st]
+        for q in range(6):
+            for lane in range(LANES):
+                e[q, lane] += wt * stages[st, q, lane]
     for lane in range(LANES):
-        e0 = e1 = e2 = e3 = e4 = e5 = 0.0
-        for st in range(weights.shape[0]):
-            wt = weights[st]
-            e0 += wt * stages[st, 0, lane]
-            e1 += wt * stages[st, 1, lane]
-            e2 += wt * stages[st, 2, lane]
-            e3 += wt * stages[st, 3, lane]
-            e4 += wt * stages[st, 4, lane]
-            e5 += wt * stages[st, 5, lane]
         speed = np.sqrt(y[0, lane] * y[0, lane] + y[1, lane] * y[1, lane])
-        out[lane] = h[lane] * error_norm(e0, e1, e2, e3, e4, e5, speed,
+        out[lane] = h[lane] * error_norm(e[0, lane], e[1, lane], e[2, lane], e[3, lane],
+                                         e[4, lane], e[5, lane], speed,
                                          inv_decel[lane]) * inv_tol
 
 
@@ -468,21 +472,22 @@ def _run_phase(ids, ys, ts, hs, logs, steps, status, counts, sweeps, wheels, dec
         if explicit:  # Dormand-Prince 5(4), first same as last
             first = 1
             for lane in range(LANES):
-                if known[lane] == 2:
-                    for q in range(8):
-                        stages[0, q, lane] = stages[6, q, lane]
-                elif known[lane] == 0:
+                if known[lane] == 0:
                     first = 0  # a new trajectory: the first stage again for every lane
+            for q in range(8):
+                for lane in range(LANES):
+                    stages[0, q, lane] = (stages[6, q, lane] if known[lane] == 2
+                                          else stages[0, q, lane])
             for st in range(first, 7):
-                _stage_point(point, y, h, DP_A[st, :st], stages, True)
+                # the last stage point is the new solution, in every row
+                _stage_point(point, y, h, DP_A[st, :st], stages, True, 8 if st == 6 else 4)
                 _stage_heading(point, y, cs0, cs)
                 _derivative(point, cs, table, locked, body, False, transfer,
                             stages[st], jmat, work, g)
-            _error_ratio(DP_E, stages, h, y, inv_decel, inv_tol, ratio)
-            # the last stage point is the new solution
+            _error_ratio(DP_E, stages, h, y, inv_decel, inv_tol, ratio, work)
         else:  # Rosenbrock-W (ROS34PW2)
             for st in range(4):
-                _stage_point(point, y, h, ROS_TA[st, :st], stages, True)
+                _stage_point(point, y, h, ROS_TA[st, :st], stages, True, 4)
                 if st == 0:
                     _derivative(point, cs0, table, locked, body, True, transfer,
                                 f, jmat, work, g)
@@ -508,7 +513,7 @@ def _run_phase(ids, ys, ts, hs, logs, steps, status, counts, sweeps, wheels, dec
                     _stage_heading(point, y, cs0, cs)
                     _derivative(point, cs, table, locked, body, False,
                                 transfer, f, jmat, work, g)
-                _stage_point(point, f, h, ROS_TC[st, :st], stages, False)  # right-hand side
+                _stage_point(point, f, h, ROS_TC[st, :st], stages, False, 8)  # right-hand side
                 for lane in range(LANES):
                     r0 = point[0, lane]
                     r1 = point[1, lane]
@@ -522,8 +527,8 @@ def _run_phase(ids, ys, ts, hs, logs, steps, status, counts, sweeps, wheels, dec
                 for q in range(3, 8):
                     for lane in range(LANES):
                         stages[st, q, lane] = GAMMA_DIAG * point[q, lane]
-            _error_ratio(ROS_TE, stages, h, y, inv_decel, inv_tol, ratio)
-            _stage_point(point, y, h, ROS_TM, stages, True)  # the new solution
+            _error_ratio(ROS_TE, stages, h, y, inv_decel, inv_tol, ratio, work)
+            _stage_point(point, y, h, ROS_TM, stages, True, 8)  # the new solution
             _stage_heading(point, y, cs0, cs)
         for lane in range(LANES):  # accept or reject, rest, next step size
             i = lane_id[lane]
@@ -640,13 +645,12 @@ def _initial_state(y0, owner, rest_speed, rest_yaw, max_step):
     logs = np.zeros(n)
     steps = np.zeros(n, dtype=np.int64)
     status = np.zeros(n, dtype=np.int64)
-    counts = np.zeros((n, 4), dtype=np.int64)
     for i in range(n):
         o = owner[i]
         if rest_measure(y0[i, 0], y0[i, 1], y0[i, 2], 1.0 / rest_speed[o],
                         1.0 / rest_yaw[o]) <= 0.0:
             status[i] = 1
-    return ys, ts, hs, logs, steps, status, counts
+    return ys, ts, hs, logs, steps, status
 
 
 @njit(**_INLINE)
@@ -677,12 +681,12 @@ def _run_chunk(c, chunks, ys, ts, hs, logs, steps, status, counts, sweeps, vehic
 
 @njit(parallel=True)
 def batch_kernel(y0, vehicles, tyres, decel, owner, chunks, tol, max_steps, max_step,
-                 switch_speed, explicit_tol):
-    """All trajectories y0 (n, 8) to rest: (final states, times, at rest, tallies). The
-    tallies are the step attempts per trajectory (n,), their kinds (n, 4: accepted and
-    rejected explicit steps, accepted and rejected Rosenbrock steps; the attempts left over
-    located rest) and the passes over the lanes per chunk (C, 2: explicit, Rosenbrock), for
-    the benchmarks (``bench_runout_cost.py``).
+                 switch_speed, explicit_tol, tallies):
+    """All trajectories y0 (n, 8) to rest: (final states, times, at rest). It fills the
+    ``tallies`` (zeros on entry), for the benchmarks (``bench_runout_cost.py``): the step
+    attempts per trajectory (n,), their kinds (n, 4: accepted and rejected explicit steps,
+    accepted and rejected Rosenbrock steps; the attempts left over located rest) and the
+    passes over the lanes per chunk (C, 2: explicit, Rosenbrock).
 
     The trajectories of several vehicles run in one call: ``vehicles`` holds one row per
     vehicle (wheel positions, locked flags, static loads, load-transfer coefficients (each
@@ -692,27 +696,29 @@ def batch_kernel(y0, vehicles, tyres, decel, owner, chunks, tol, max_steps, max_
     (C, 3) rows are (vehicle, first, end): the chunks run in parallel, each over vehicles
     whose wheels slide or roll alike.
     """
-    ys, ts, hs, logs, steps, status, counts = _initial_state(y0, owner, vehicles[9],
-                                                             vehicles[10], max_step)
-    sweeps = np.zeros((chunks.shape[0], 2), dtype=np.int64)
+    ys, ts, hs, logs, steps, status = _initial_state(y0, owner, vehicles[9], vehicles[10],
+                                                     max_step)
+    attempts, counts, sweeps = tallies
     for c in prange(chunks.shape[0]):
         _run_chunk(c, chunks, ys, ts, hs, logs, steps, status, counts, sweeps, vehicles, tyres,
                    decel, owner, tol, max_steps, max_step, switch_speed, explicit_tol)
-    return ys, ts, status == 1, (steps, counts, sweeps)
+    attempts[:] = steps
+    return ys, ts, status == 1
 
 
 @njit
 def batch_kernel_serial(y0, vehicles, tyres, decel, owner, chunks, tol, max_steps, max_step,
-                        switch_speed, explicit_tol):
+                        switch_speed, explicit_tol, tallies):
     """:func:`batch_kernel` on the calling thread, chunk after chunk: for batches where a
     parallel region only adds its start-up and, on a busy machine, its waiting."""
-    ys, ts, hs, logs, steps, status, counts = _initial_state(y0, owner, vehicles[9],
-                                                             vehicles[10], max_step)
-    sweeps = np.zeros((chunks.shape[0], 2), dtype=np.int64)
+    ys, ts, hs, logs, steps, status = _initial_state(y0, owner, vehicles[9], vehicles[10],
+                                                     max_step)
+    attempts, counts, sweeps = tallies
     for c in range(chunks.shape[0]):
         _run_chunk(c, chunks, ys, ts, hs, logs, steps, status, counts, sweeps, vehicles, tyres,
                    decel, owner, tol, max_steps, max_step, switch_speed, explicit_tol)
-    return ys, ts, status == 1, (steps, counts, sweeps)
+    attempts[:] = steps
+    return ys, ts, status == 1
 
 
 @njit(**_OPTIONS)

@@ -273,8 +273,12 @@ def compiled_arguments(batches, tolerance, max_steps, max_step, serial=None):
              for model in models]
     chunks = kernel_chunks(sizes, threads, serial, kinds)
     owner = np.repeat(np.arange(len(sizes), dtype=np.int64), sizes)
+    n = y.shape[0]
+    tallies = (np.zeros(n, dtype=np.int64), np.zeros((n, 4), dtype=np.int64),
+               np.zeros((chunks.shape[0], 2), dtype=np.int64))
     args = (y, vehicles, tyres, decel, owner, chunks, float(tolerance), int(max_steps),
-            float(max_step), SWITCH_SPEED, float(tolerance) * EXPLICIT_TOLERANCE_FACTOR)
+            float(max_step), SWITCH_SPEED, float(tolerance) * EXPLICIT_TOLERANCE_FACTOR,
+            tallies)
     return args, serial
 
 
@@ -337,7 +341,7 @@ def compiled_run(batches, tolerance, max_steps, max_step):
     kernel = compiled_kernel.batch_kernel_serial if serial else compiled_kernel.batch_kernel
     kernel_cache.ready(kernel, args, group=compiled_kernel.BATCH_KERNELS)
     started = time.perf_counter()
-    ordered_out, ordered_times, ordered_rest, _ = kernel(*args)
+    ordered_out, ordered_times, ordered_rest = kernel(*args)
     record_kernel_time(len(ordered_times), serial, time.perf_counter() - started)
     out = np.empty_like(ordered_out)
     times = np.empty_like(ordered_times)

@@ -256,19 +256,74 @@ def _stage_heading(point, y, cs0, cs):
 
 @njit(**_INLINE)
 def _stage_point(point, y, h, weights, stages, scale_by_h, rows):
-    """point = y + sum_j weights[j] stages[j], times h per lane if ``scale_by_h``, in the
-    state's first ``rows`` rows: 4 (velocity, yaw rate, heading: all the derivative reads)
-    for a stage point, 8 for a new solution or a right-hand side."""
+    """point = y + sum_j weights[j] stages[j] (j < 6), times h per lane if ``scale_by_h``,
+    in the state's first ``rows`` rows: 4 (velocity, yaw rate, heading: all the derivative
+    reads) for a stage point, 8 for a new solution or a right-hand side.
+
+    Each row is one expression per lane, its terms added in the order of j: written out for
+    each number of terms, so that the lane loops compile to SIMD code (a sum accumulated in
+    ``point`` term by term did not, the compiler not knowing that ``point`` is none of the
+    arrays it reads), and so that no stage beyond the weights given is read. Zero weights are
+    left out, as the term-by-term sum left them out (the one in these tableaux: b_2 of
+    Dormand-Prince)."""
+    n = weights.shape[0]
+    w0 = weights[0] if n > 0 else 0.0
+    w1 = weights[1] if n > 1 else 0.0
+    w2 = weights[2] if n > 2 else 0.0
+    w3 = weights[3] if n > 3 else 0.0
+    w4 = weights[4] if n > 4 else 0.0
+    w5 = weights[5] if n > 5 else 0.0
     for q in range(rows):
-        for lane in range(LANES):
-            point[q, lane] = y[q, lane]
-    for j in range(weights.shape[0]):
-        coef = weights[j]
-        if coef != 0.0:
-            for q in range(rows):
-                for lane in range(LANES):
-                    point[q, lane] += (h[lane] * coef if scale_by_h else coef) * stages[
-                        j, q, lane]
+        if n == 0:
+            for lane in range(LANES):
+                point[q, lane] = y[q, lane]
+        elif n == 1:
+            for lane in range(LANES):
+                hl = h[lane] if scale_by_h else 1.0
+                point[q, lane] = y[q, lane] + (hl * w0) * stages[0, q, lane]
+        elif n == 2:
+            for lane in range(LANES):
+                hl = h[lane] if scale_by_h else 1.0
+                value = y[q, lane] + (hl * w0) * stages[0, q, lane]
+                point[q, lane] = value + (hl * w1) * stages[1, q, lane]
+        elif n == 3:
+            for lane in range(LANES):
+                hl = h[lane] if scale_by_h else 1.0
+                value = y[q, lane] + (hl * w0) * stages[0, q, lane]
+                value += (hl * w1) * stages[1, q, lane]
+                point[q, lane] = value + (hl * w2) * stages[2, q, lane]
+        elif n == 4:
+            for lane in range(LANES):
+                hl = h[lane] if scale_by_h else 1.0
+                value = y[q, lane] + (hl * w0) * stages[0, q, lane]
+                value += (hl * w1) * stages[1, q, lane]
+                value += (hl * w2) * stages[2, q, lane]
+                point[q, lane] = value + (hl * w3) * stages[3, q, lane]
+        elif n == 5:
+            for lane in range(LANES):
+                hl = h[lane] if scale_by_h else 1.0
+                value = y[q, lane] + (hl * w0) * stages[0, q, lane]
+                value += (hl * w1) * stages[1, q, lane]
+                value += (hl * w2) * stages[2, q, lane]
+                value += (hl * w3) * stages[3, q, lane]
+                point[q, lane] = value + (hl * w4) * stages[4, q, lane]
+        elif w1 == 0.0:  # the new solution of Dormand-Prince (5th-order weights, b_2 = 0)
+            for lane in range(LANES):
+                hl = h[lane] if scale_by_h else 1.0
+                value = y[q, lane] + (hl * w0) * stages[0, q, lane]
+                value += (hl * w2) * stages[2, q, lane]
+                value += (hl * w3) * stages[3, q, lane]
+                value += (hl * w4) * stages[4, q, lane]
+                point[q, lane] = value + (hl * w5) * stages[5, q, lane]
+        else:
+            for lane in range(LANES):
+                hl = h[lane] if scale_by_h else 1.0
+                value = y[q, lane] + (hl * w0) * stages[0, q, lane]
+                value += (hl * w1) * stages[1, q, lane]
+                value += (hl * w2) * stages[2, q, lane]
+                value += (hl * w3) * stages[3, q, lane]
+                value += (hl * w4) * stages[4, q, lane]
+                point[q, lane] = value + (hl * w5) * stages[5, q, lane]
 
 
 @njit(**_INLINE)

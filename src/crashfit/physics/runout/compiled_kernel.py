@@ -245,13 +245,16 @@ def _derivative(point, cs, table, locked, body, jac, transfer, k, jmat, work, g)
 def _stage_heading(point, y, cs0, cs):
     """(cos, sin) of the stage points' headings into cs, from those of the step's start (cs0):
     by series, and by the library functions beyond ``SERIES_TURN_LIMIT``."""
+    far = False
     for lane in range(LANES):
         cs[0, lane], cs[1, lane] = turn_by_series(cs0[0, lane], cs0[1, lane],
                                                   point[3, lane] - y[3, lane])
-    for lane in range(LANES):
-        if abs(point[3, lane] - y[3, lane]) >= SERIES_TURN_LIMIT:
-            cs[0, lane] = math.cos(point[3, lane])
-            cs[1, lane] = math.sin(point[3, lane])
+        far |= abs(point[3, lane] - y[3, lane]) >= SERIES_TURN_LIMIT
+    if far:  # (the lane loop above compiles to SIMD code; this one does not)
+        for lane in range(LANES):
+            if abs(point[3, lane] - y[3, lane]) >= SERIES_TURN_LIMIT:
+                cs[0, lane] = math.cos(point[3, lane])
+                cs[1, lane] = math.sin(point[3, lane])
 
 
 @njit(**_INLINE)
@@ -327,23 +330,48 @@ def _stage_point(point, y, h, weights, stages, scale_by_h, rows):
 
 
 @njit(**_INLINE)
-def _error_ratio(weights, stages, h, y, inv_decel, inv_tol, out, e):
-    """The error norm of h sum_i weights[i] stages[i], over the tolerance, per lane; ``e``
-    (6, lanes) is scratch. The sums run stage by stage over the lanes, so that the lane
-    loops are innermost and compile to SIMD code."""
-    for q in range(6):
-        for lane in range(LANES):
-            e[q, lane] = 0.0
-    for st in range(weights.shape[0]):
-        wt = weights[st]
-        for q in range(6):
-            for lane in range(LANES):
-                e[q, lane] += wt * stages[st, q, lane]
+def _error_sum(w0, w1, w2, w3, w4, w5, w6, seven, stages, q, lane):
+    """sum_i w_i stages[i, q, lane], over 7 weights (``seven``) or the first 4, term by term
+    from zero in the order of i."""
+    total = 0.0
+    total += w0 * stages[0, q, lane]
+    total += w1 * stages[1, q, lane]
+    total += w2 * stages[2, q, lane]
+    total += w3 * stages[3, q, lane]
+    if seven:
+        total += w4 * stages[4, q, lane]
+        total += w5 * stages[5, q, lane]
+        total += w6 * stages[6, q, lane]
+    return total
+
+
+@njit(**_INLINE)
+def _error_lanes(w0, w1, w2, w3, w4, w5, w6, seven, stages, h, y, inv_decel, inv_tol, out):
     for lane in range(LANES):
         speed = np.sqrt(y[0, lane] * y[0, lane] + y[1, lane] * y[1, lane])
-        out[lane] = h[lane] * error_norm(e[0, lane], e[1, lane], e[2, lane], e[3, lane],
-                                         e[4, lane], e[5, lane], speed,
-                                         inv_decel[lane]) * inv_tol
+        out[lane] = h[lane] * error_norm(
+            _error_sum(w0, w1, w2, w3, w4, w5, w6, seven, stages, 0, lane),
+            _error_sum(w0, w1, w2, w3, w4, w5, w6, seven, stages, 1, lane),
+            _error_sum(w0, w1, w2, w3, w4, w5, w6, seven, stages, 2, lane),
+            _error_sum(w0, w1, w2, w3, w4, w5, w6, seven, stages, 3, lane),
+            _error_sum(w0, w1, w2, w3, w4, w5, w6, seven, stages, 4, lane),
+            _error_sum(w0, w1, w2, w3, w4, w5, w6, seven, stages, 5, lane), speed,
+            inv_decel[lane]) * inv_tol
+
+
+@njit(**_INLINE)
+def _error_ratio(weights, stages, h, y, inv_decel, inv_tol, out):
+    """The error norm of h sum_i weights[i] stages[i], over the tolerance, per lane (the 7
+    weights of Dormand-Prince or the 4 of the Rosenbrock scheme). The sums are expressions
+    per lane, not sums kept in an array, and the number of terms is fixed in each lane loop,
+    so that the loop compiles to SIMD code."""
+    w0, w1, w2, w3 = weights[0], weights[1], weights[2], weights[3]
+    if weights.shape[0] > 4:
+        _error_lanes(w0, w1, w2, w3, weights[4], weights[5], weights[6], True, stages, h, y,
+                     inv_decel, inv_tol, out)
+    else:
+        _error_lanes(w0, w1, w2, w3, 0.0, 0.0, 0.0, False, stages, h, y, inv_decel, inv_tol,
+                     out)
 
 
 @njit(**_INLINE)
@@ -539,7 +567,7 @@ def _run_phase(ids, ys, ts, hs, logs, steps, status, counts, sweeps, wheels, dec
                 _stage_heading(point, y, cs0, cs)
                 _derivative(point, cs, table, locked, body, False, transfer,
                             stages[st], jmat, work, g)
-            _error_ratio(DP_E, stages, h, y, inv_decel, inv_tol, ratio, work)
+            _error_ratio(DP_E, stages, h, y, inv_decel, inv_tol, ratio)
         else:  # Rosenbrock-W (ROS34PW2)
             for st in range(4):
                 _stage_point(point, y, h, ROS_TA[st, :st], stages, True, 4)
@@ -582,7 +610,7 @@ def _run_phase(ids, ys, ts, hs, logs, steps, status, counts, sweeps, wheels, dec
                 for q in range(3, 8):
                     for lane in range(LANES):
                         stages[st, q, lane] = GAMMA_DIAG * point[q, lane]
-            _error_ratio(ROS_TE, stages, h, y, inv_decel, inv_tol, ratio, work)
+            _error_ratio(ROS_TE, stages, h, y, inv_decel, inv_tol, ratio)
             _stage_point(point, y, h, ROS_TM, stages, True, 8)  # the new solution
             _stage_heading(point, y, cs0, cs)
         for lane in range(LANES):  # accept or reject, rest, next step size

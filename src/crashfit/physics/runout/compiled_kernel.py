@@ -245,46 +245,133 @@ def _derivative(point, cs, table, locked, body, jac, transfer, k, jmat, work, g)
 def _stage_heading(point, y, cs0, cs):
     """(cos, sin) of the stage points' headings into cs, from those of the step's start (cs0):
     by series, and by the library functions beyond ``SERIES_TURN_LIMIT``."""
+    far = False
     for lane in range(LANES):
         cs[0, lane], cs[1, lane] = turn_by_series(cs0[0, lane], cs0[1, lane],
                                                   point[3, lane] - y[3, lane])
-    for lane in range(LANES):
-        if abs(point[3, lane] - y[3, lane]) >= SERIES_TURN_LIMIT:
-            cs[0, lane] = math.cos(point[3, lane])
-            cs[1, lane] = math.sin(point[3, lane])
+        far |= abs(point[3, lane] - y[3, lane]) >= SERIES_TURN_LIMIT
+    if far:  # (the lane loop above compiles to SIMD code; this one does not)
+        for lane in range(LANES):
+            if abs(point[3, lane] - y[3, lane]) >= SERIES_TURN_LIMIT:
+                cs[0, lane] = math.cos(point[3, lane])
+                cs[1, lane] = math.sin(point[3, lane])
 
 
 @njit(**_INLINE)
-def _stage_point(point, y, h, weights, stages, scale_by_h):
-    """point = y + sum_j weights[j] stages[j], times h per lane if ``scale_by_h``."""
-    for q in range(8):
-        for lane in range(LANES):
-            point[q, lane] = y[q, lane]
-    for j in range(weights.shape[0]):
-        coef = weights[j]
-        if coef != 0.0:
-            for q in range(8):
-                for lane in range(LANES):
-                    point[q, lane] += (h[lane] * coef if scale_by_h else coef) * stages[
-                        j, q, lane]
+def _stage_point(point, y, h, weights, stages, scale_by_h, rows):
+    """point = y + sum_j weights[j] stages[j] (j < 6), times h per lane if ``scale_by_h``,
+    in the state's first ``rows`` rows: 4 (velocity, yaw rate, heading: all the derivative
+    reads) for a stage point, 8 for a new solution or a right-hand side.
+
+    Each row is one expression per lane, its terms added in the order of j: written out for
+    each number of terms, so that the lane loops compile to SIMD code (a sum accumulated in
+    ``point`` term by term did not, the compiler not knowing that ``point`` is none of the
+    arrays it reads), and so that no stage beyond the weights given is read. Zero weights are
+    left out, as the term-by-term sum left them out (the one in these tableaux: b_2 of
+    Dormand-Prince)."""
+    n = weights.shape[0]
+    w0 = weights[0] if n > 0 else 0.0
+    w1 = weights[1] if n > 1 else 0.0
+    w2 = weights[2] if n > 2 else 0.0
+    w3 = weights[3] if n > 3 else 0.0
+    w4 = weights[4] if n > 4 else 0.0
+    w5 = weights[5] if n > 5 else 0.0
+    for q in range(rows):
+        if n == 0:
+            for lane in range(LANES):
+                point[q, lane] = y[q, lane]
+        elif n == 1:
+            for lane in range(LANES):
+                hl = h[lane] if scale_by_h else 1.0
+                point[q, lane] = y[q, lane] + (hl * w0) * stages[0, q, lane]
+        elif n == 2:
+            for lane in range(LANES):
+                hl = h[lane] if scale_by_h else 1.0
+                value = y[q, lane] + (hl * w0) * stages[0, q, lane]
+                point[q, lane] = value + (hl * w1) * stages[1, q, lane]
+        elif n == 3:
+            for lane in range(LANES):
+                hl = h[lane] if scale_by_h else 1.0
+                value = y[q, lane] + (hl * w0) * stages[0, q, lane]
+                value += (hl * w1) * stages[1, q, lane]
+                point[q, lane] = value + (hl * w2) * stages[2, q, lane]
+        elif n == 4:
+            for lane in range(LANES):
+                hl = h[lane] if scale_by_h else 1.0
+                value = y[q, lane] + (hl * w0) * stages[0, q, lane]
+                value += (hl * w1) * stages[1, q, lane]
+                value += (hl * w2) * stages[2, q, lane]
+                point[q, lane] = value + (hl * w3) * stages[3, q, lane]
+        elif n == 5:
+            for lane in range(LANES):
+                hl = h[lane] if scale_by_h else 1.0
+                value = y[q, lane] + (hl * w0) * stages[0, q, lane]
+                value += (hl * w1) * stages[1, q, lane]
+                value += (hl * w2) * stages[2, q, lane]
+                value += (hl * w3) * stages[3, q, lane]
+                point[q, lane] = value + (hl * w4) * stages[4, q, lane]
+        elif w1 == 0.0:  # the new solution of Dormand-Prince (5th-order weights, b_2 = 0)
+            for lane in range(LANES):
+                hl = h[lane] if scale_by_h else 1.0
+                value = y[q, lane] + (hl * w0) * stages[0, q, lane]
+                value += (hl * w2) * stages[2, q, lane]
+                value += (hl * w3) * stages[3, q, lane]
+                value += (hl * w4) * stages[4, q, lane]
+                point[q, lane] = value + (hl * w5) * stages[5, q, lane]
+        else:
+            for lane in range(LANES):
+                hl = h[lane] if scale_by_h else 1.0
+                value = y[q, lane] + (hl * w0) * stages[0, q, lane]
+                value += (hl * w1) * stages[1, q, lane]
+                value += (hl * w2) * stages[2, q, lane]
+                value += (hl * w3) * stages[3, q, lane]
+                value += (hl * w4) * stages[4, q, lane]
+                point[q, lane] = value + (hl * w5) * stages[5, q, lane]
+
+
+@njit(**_INLINE)
+def _error_sum(w0, w1, w2, w3, w4, w5, w6, seven, stages, q, lane):
+    """sum_i w_i stages[i, q, lane], over 7 weights (``seven``) or the first 4, term by term
+    from zero in the order of i."""
+    total = 0.0
+    total += w0 * stages[0, q, lane]
+    total += w1 * stages[1, q, lane]
+    total += w2 * stages[2, q, lane]
+    total += w3 * stages[3, q, lane]
+    if seven:
+        total += w4 * stages[4, q, lane]
+        total += w5 * stages[5, q, lane]
+        total += w6 * stages[6, q, lane]
+    return total
+
+
+@njit(**_INLINE)
+def _error_lanes(w0, w1, w2, w3, w4, w5, w6, seven, stages, h, y, inv_decel, inv_tol, out):
+    for lane in range(LANES):
+        speed = np.sqrt(y[0, lane] * y[0, lane] + y[1, lane] * y[1, lane])
+        out[lane] = h[lane] * error_norm(
+            _error_sum(w0, w1, w2, w3, w4, w5, w6, seven, stages, 0, lane),
+            _error_sum(w0, w1, w2, w3, w4, w5, w6, seven, stages, 1, lane),
+            _error_sum(w0, w1, w2, w3, w4, w5, w6, seven, stages, 2, lane),
+            _error_sum(w0, w1, w2, w3, w4, w5, w6, seven, stages, 3, lane),
+            _error_sum(w0, w1, w2, w3, w4, w5, w6, seven, stages, 4, lane),
+            _error_sum(w0, w1, w2, w3, w4, w5, w6, seven, stages, 5, lane), speed,
+            inv_decel[lane]) * inv_tol
 
 
 @njit(**_INLINE)
 def _error_ratio(weights, stages, h, y, inv_decel, inv_tol, out):
-    """The error norm of h sum_i weights[i] stages[i], over the tolerance, per lane."""
-    for lane in range(LANES):
-        e0 = e1 = e2 = e3 = e4 = e5 = 0.0
-        for st in range(weights.shape[0]):
-            wt = weights[st]
-            e0 += wt * stages[st, 0, lane]
-            e1 += wt * stages[st, 1, lane]
-            e2 += wt * stages[st, 2, lane]
-            e3 += wt * stages[st, 3, lane]
-            e4 += wt * stages[st, 4, lane]
-            e5 += wt * stages[st, 5, lane]
-        speed = np.sqrt(y[0, lane] * y[0, lane] + y[1, lane] * y[1, lane])
-        out[lane] = h[lane] * error_norm(e0, e1, e2, e3, e4, e5, speed,
-                                         inv_decel[lane]) * inv_tol
+    """The error norm of h sum_i weights[i] stages[i], over the tolerance, per lane (the 7
+    weights of Dormand-Prince or the 4 of the Rosenbrock scheme). The sums are expressions
+    per lane, not sums kept in an array, and the number of terms is fixed in each lane loop,
+    so that the loop compiles to SIMD code."""
+    w0, w1, w2, w3 = weights[0], weights[1], weights[2], weights[3]
+    if weights.shape[0] > 4:
+        _error_lanes(w0, w1, w2, w3, weights[4], weights[5], weights[6], True, stages, h, y,
+                     inv_decel, inv_tol, out)
+    else:
+        _error_lanes(w0, w1, w2, w3, 0.0, 0.0, 0.0, False, stages, h, y, inv_decel, inv_tol,
+                     out)
 
 
 @njit(**_INLINE)
@@ -360,13 +447,17 @@ def _new_table(a, b, static, tx, ty):
 
 
 @njit(**_INLINE)
-def _run_phase(ids, ys, ts, hs, logs, steps, status, wheels, decel, owner, first_vehicle,
-               tol, max_steps, max_step, switch_speed, explicit_tol, explicit, transfer):
+def _run_phase(ids, ys, ts, hs, logs, steps, status, counts, sweeps, wheels, decel, owner,
+               first_vehicle, tol, max_steps, max_step, switch_speed, explicit_tol, explicit,
+               transfer):
     """Carry the trajectories ``ids`` through one phase, LANES at a time: the explicit pair
     while above ``switch_speed`` (``explicit``), else the Rosenbrock scheme to rest.
     Per-trajectory state, read and written: ys (n, 8), time ts, step hs, controller memory
-    logs, step count steps, status (0 moving, 1 at rest, 2 out of steps). Trajectory i is
-    vehicle owner[i]'s; idle lanes hold ``first_vehicle``."""
+    logs, step count steps, status (0 moving, 1 at rest, 2 out of steps), and the tallies
+    counts (n, 4) (accepted and rejected steps of the explicit pair, then of the Rosenbrock
+    scheme; the steps that locate rest are the rest of ``steps``) and sweeps (2,) (passes
+    over the lanes in the explicit and the Rosenbrock phase). Trajectory i is vehicle
+    owner[i]'s; idle lanes hold ``first_vehicle``."""
     a, b, locked, mu, mu_long, mu_lat, kappa2, lambda2, cos_steer, sin_steer, static, tx, \
         ty, mass, inertia, eps_of, rest_speed_of, rest_yaw_of = wheels
     inv_tol = 1.0 / (explicit_tol if explicit else tol)
@@ -456,6 +547,7 @@ def _run_phase(ids, ys, ts, hs, logs, steps, status, wheels, decel, owner, first
                 break
         if active == 0:
             break
+        sweeps[0 if explicit else 1] += 1
         for lane in range(LANES):
             g0[lane] = rest_measure(y[0, lane], y[1, lane], y[2, lane],
                                     body[_BODY_INV_REST_SPEED, lane],
@@ -463,21 +555,22 @@ def _run_phase(ids, ys, ts, hs, logs, steps, status, wheels, decel, owner, first
         if explicit:  # Dormand-Prince 5(4), first same as last
             first = 1
             for lane in range(LANES):
-                if known[lane] == 2:
-                    for q in range(8):
-                        stages[0, q, lane] = stages[6, q, lane]
-                elif known[lane] == 0:
+                if known[lane] == 0:
                     first = 0  # a new trajectory: the first stage again for every lane
+            for q in range(8):
+                for lane in range(LANES):
+                    stages[0, q, lane] = (stages[6, q, lane] if known[lane] == 2
+                                          else stages[0, q, lane])
             for st in range(first, 7):
-                _stage_point(point, y, h, DP_A[st, :st], stages, True)
+                # the last stage point is the new solution, in every row
+                _stage_point(point, y, h, DP_A[st, :st], stages, True, 8 if st == 6 else 4)
                 _stage_heading(point, y, cs0, cs)
                 _derivative(point, cs, table, locked, body, False, transfer,
                             stages[st], jmat, work, g)
             _error_ratio(DP_E, stages, h, y, inv_decel, inv_tol, ratio)
-            # the last stage point is the new solution
         else:  # Rosenbrock-W (ROS34PW2)
             for st in range(4):
-                _stage_point(point, y, h, ROS_TA[st, :st], stages, True)
+                _stage_point(point, y, h, ROS_TA[st, :st], stages, True, 4)
                 if st == 0:
                     _derivative(point, cs0, table, locked, body, True, transfer,
                                 f, jmat, work, g)
@@ -503,7 +596,7 @@ def _run_phase(ids, ys, ts, hs, logs, steps, status, wheels, decel, owner, first
                     _stage_heading(point, y, cs0, cs)
                     _derivative(point, cs, table, locked, body, False,
                                 transfer, f, jmat, work, g)
-                _stage_point(point, f, h, ROS_TC[st, :st], stages, False)  # right-hand side
+                _stage_point(point, f, h, ROS_TC[st, :st], stages, False, 8)  # right-hand side
                 for lane in range(LANES):
                     r0 = point[0, lane]
                     r1 = point[1, lane]
@@ -518,7 +611,7 @@ def _run_phase(ids, ys, ts, hs, logs, steps, status, wheels, decel, owner, first
                     for lane in range(LANES):
                         stages[st, q, lane] = GAMMA_DIAG * point[q, lane]
             _error_ratio(ROS_TE, stages, h, y, inv_decel, inv_tol, ratio)
-            _stage_point(point, y, h, ROS_TM, stages, True)  # the new solution
+            _stage_point(point, y, h, ROS_TM, stages, True, 8)  # the new solution
             _stage_heading(point, y, cs0, cs)
         for lane in range(LANES):  # accept or reject, rest, next step size
             i = lane_id[lane]
@@ -567,6 +660,7 @@ def _run_phase(ids, ys, ts, hs, logs, steps, status, wheels, decel, owner, first
                     h[lane] = following * span[lane]
                 continue
             accept = ratio[lane] <= 1.0
+            counts[i, (0 if explicit else 2) + (0 if accept else 1)] += 1
             if accept and g1 <= 0.0:
                 if explicit:  # rest is located by the Rosenbrock phase: a shorter step
                     known[lane] = 1
@@ -604,21 +698,23 @@ def _run_phase(ids, ys, ts, hs, logs, steps, status, wheels, decel, owner, first
 
 
 @njit(**_OPTIONS)
-def _phase_fixed_loads(ids, ys, ts, hs, logs, steps, status, wheels, decel, owner,
-                       first_vehicle, tol, max_steps, max_step, switch_speed, explicit_tol,
-                       explicit):
+def _phase_fixed_loads(ids, ys, ts, hs, logs, steps, status, counts, sweeps, wheels, decel,
+                       owner, first_vehicle, tol, max_steps, max_step, switch_speed,
+                       explicit_tol, explicit):
     """One phase with static loads (load transfer compiled out)."""
-    _run_phase(ids, ys, ts, hs, logs, steps, status, wheels, decel, owner, first_vehicle, tol,
-               max_steps, max_step, switch_speed, explicit_tol, explicit, False)
+    _run_phase(ids, ys, ts, hs, logs, steps, status, counts, sweeps, wheels, decel, owner,
+               first_vehicle, tol, max_steps, max_step, switch_speed, explicit_tol, explicit,
+               False)
 
 
 @njit(**_OPTIONS)
-def _phase_load_transfer(ids, ys, ts, hs, logs, steps, status, wheels, decel, owner,
-                         first_vehicle, tol, max_steps, max_step, switch_speed, explicit_tol,
-                         explicit):
+def _phase_load_transfer(ids, ys, ts, hs, logs, steps, status, counts, sweeps, wheels,
+                         decel, owner, first_vehicle, tol, max_steps, max_step, switch_speed,
+                         explicit_tol, explicit):
     """One phase with load transfer."""
-    _run_phase(ids, ys, ts, hs, logs, steps, status, wheels, decel, owner, first_vehicle, tol,
-               max_steps, max_step, switch_speed, explicit_tol, explicit, True)
+    _run_phase(ids, ys, ts, hs, logs, steps, status, counts, sweeps, wheels, decel, owner,
+               first_vehicle, tol, max_steps, max_step, switch_speed, explicit_tol, explicit,
+               True)
 
 
 @njit(**_INLINE)
@@ -641,8 +737,8 @@ def _initial_state(y0, owner, rest_speed, rest_yaw, max_step):
 
 
 @njit(**_INLINE)
-def _run_chunk(c, chunks, ys, ts, hs, logs, steps, status, vehicles, tyres, decel, owner,
-               tol, max_steps, max_step, switch_speed, explicit_tol):
+def _run_chunk(c, chunks, ys, ts, hs, logs, steps, status, counts, sweeps, vehicles, tyres,
+               decel, owner, tol, max_steps, max_step, switch_speed, explicit_tol):
     """Chunk c's trajectories (rows ``chunks[c, 1]`` to ``chunks[c, 2]``, of vehicles whose
     wheels slide or roll and whose loads transfer as those of vehicle ``chunks[c, 0]``)
     through the explicit phase, then the Rosenbrock phase (a trajectory does not go back to
@@ -657,18 +753,23 @@ def _run_chunk(c, chunks, ys, ts, hs, logs, steps, status, vehicles, tyres, dece
               static, tx, ty, mass, inertia, eps, rest_speed, rest_yaw)
     for explicit in (True, False):
         if transfer[g]:
-            _phase_load_transfer(ids, ys, ts, hs, logs, steps, status, wheels, decel, owner, g,
-                                 tol, max_steps, max_step, switch_speed, explicit_tol,
-                                 explicit)
+            _phase_load_transfer(ids, ys, ts, hs, logs, steps, status, counts, sweeps[c],
+                                 wheels, decel, owner, g, tol, max_steps, max_step,
+                                 switch_speed, explicit_tol, explicit)
         else:
-            _phase_fixed_loads(ids, ys, ts, hs, logs, steps, status, wheels, decel, owner, g,
-                               tol, max_steps, max_step, switch_speed, explicit_tol, explicit)
+            _phase_fixed_loads(ids, ys, ts, hs, logs, steps, status, counts, sweeps[c],
+                               wheels, decel, owner, g, tol, max_steps, max_step,
+                               switch_speed, explicit_tol, explicit)
 
 
 @njit(parallel=True)
 def batch_kernel(y0, vehicles, tyres, decel, owner, chunks, tol, max_steps, max_step,
-                 switch_speed, explicit_tol):
-    """All trajectories y0 (n, 8) to rest: (final states, times, at rest).
+                 switch_speed, explicit_tol, tallies):
+    """All trajectories y0 (n, 8) to rest: (final states, times, at rest). It fills the
+    ``tallies`` (zeros on entry), for the benchmarks (``bench_runout_cost.py``): the step
+    attempts per trajectory (n,), their kinds (n, 4: accepted and rejected explicit steps,
+    accepted and rejected Rosenbrock steps; the attempts left over located rest) and the
+    passes over the lanes per chunk (C, 2: explicit, Rosenbrock).
 
     The trajectories of several vehicles run in one call: ``vehicles`` holds one row per
     vehicle (wheel positions, locked flags, static loads, load-transfer coefficients (each
@@ -680,22 +781,26 @@ def batch_kernel(y0, vehicles, tyres, decel, owner, chunks, tol, max_steps, max_
     """
     ys, ts, hs, logs, steps, status = _initial_state(y0, owner, vehicles[9], vehicles[10],
                                                      max_step)
+    attempts, counts, sweeps = tallies
     for c in prange(chunks.shape[0]):
-        _run_chunk(c, chunks, ys, ts, hs, logs, steps, status, vehicles, tyres, decel, owner,
-                   tol, max_steps, max_step, switch_speed, explicit_tol)
+        _run_chunk(c, chunks, ys, ts, hs, logs, steps, status, counts, sweeps, vehicles, tyres,
+                   decel, owner, tol, max_steps, max_step, switch_speed, explicit_tol)
+    attempts[:] = steps
     return ys, ts, status == 1
 
 
 @njit
 def batch_kernel_serial(y0, vehicles, tyres, decel, owner, chunks, tol, max_steps, max_step,
-                        switch_speed, explicit_tol):
+                        switch_speed, explicit_tol, tallies):
     """:func:`batch_kernel` on the calling thread, chunk after chunk: for batches where a
     parallel region only adds its start-up and, on a busy machine, its waiting."""
     ys, ts, hs, logs, steps, status = _initial_state(y0, owner, vehicles[9], vehicles[10],
                                                      max_step)
+    attempts, counts, sweeps = tallies
     for c in range(chunks.shape[0]):
-        _run_chunk(c, chunks, ys, ts, hs, logs, steps, status, vehicles, tyres, decel, owner,
-                   tol, max_steps, max_step, switch_speed, explicit_tol)
+        _run_chunk(c, chunks, ys, ts, hs, logs, steps, status, counts, sweeps, vehicles, tyres,
+                   decel, owner, tol, max_steps, max_step, switch_speed, explicit_tol)
+    attempts[:] = steps
     return ys, ts, status == 1
 
 

@@ -15,7 +15,9 @@ steps, no ESS in the stopping rule; ``de`` is today's default (the same moves, c
 50 steps, ESS >= 1000 in the rule); ``de+independence`` adds the independence move;
 ``pmc+independence`` is the batch sampler (crashfit.inference.batch_sampler: an adapted
 proposal, then i-SIR chains whose proposals are evaluated in calls of thousands of states),
-for which the importance ESS and Pareto k of its proposal are printed too. ``NAME/wN`` runs
+for which the importance ESS and Pareto k of its proposal are printed too; ``de+tempering``
+the tempered ensembles (crashfit.inference.tempering), with their ladder and acceptances.
+``NAME/wN`` runs
 sampler NAME with N walkers (``--samplers de,de/w36``: the default walkers against 36).
 """
 

@@ -131,6 +131,10 @@ def test_tempering_finds_a_mode_no_walker_started_in_and_weighs_both_right():
                       max_steps=6000, ess_target=2000.0)
     share = float(np.mean(run.chain[:, :, 0] > 0))  # mode 2 is at x0 = +3
     assert abs(share - WEIGHTS[1]) < 0.08, share
+    # the differential-evolution ensemble, started so, never leaves mode 1
+    plain = run_sampler(posterior, lonely, sampler="de", seed=2, walkers=32, max_steps=6000,
+                        check_every=1000, ess_target=2000.0, progress=False)
+    assert float(np.mean(plain.chain[:, :, 0] > 0)) < 0.01
     assert run.chain.shape[-1] == DIMENSIONS and len(NAMES) == DIMENSIONS
 
 

@@ -35,8 +35,10 @@ def add_fit_options(parser) -> None:
 
 def add_sampler_option(parser) -> None:
     parser.add_argument("--sampler", choices=api.SAMPLERS, default=None,
-                        help="MCMC sampler (default: de; pmc+independence evaluates its "
-                             "proposals in large batches, see docs/inference.md)")
+                        help="MCMC sampler (default: de; de+tempering runs tempered "
+                             "ensembles for posteriors with separate modes, such as a rest "
+                             "heading reached on two turns; pmc+independence evaluates its "
+                             "proposals in large batches; see docs/inference.md)")
 
 
 def add_method_options(parser) -> None:

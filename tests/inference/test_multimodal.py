@@ -31,12 +31,18 @@ SD = 0.5
 class MixturePosterior:
     registry: ParameterRegistry
 
-    def log_prob(self, theta):
+    def log_parts(self, theta):
+        """(log prior, log likelihood): uniform on the support, the mixture."""
         theta = np.atleast_2d(theta)
         inside = self.registry.in_support(theta)
         parts = [np.log(w) - 0.5 * np.sum(((theta - c) / SD) ** 2, axis=1)
                  for w, c in zip(WEIGHTS, CENTRES, strict=True)]
-        return np.where(inside, logsumexp(np.stack(parts), axis=0), -np.inf)
+        return (np.where(inside, 0.0, -np.inf),
+                np.where(inside, logsumexp(np.stack(parts), axis=0), -np.inf))
+
+    def log_prob(self, theta):
+        prior, likelihood = self.log_parts(theta)
+        return prior + likelihood
 
 
 def two_mode_problem():

@@ -8,9 +8,8 @@ from types import MappingProxyType
 import numpy as np
 import pytest
 from scipy import stats
-from scipy.special import logsumexp
 from synthetic_cases import synthetic_separation_case
-from test_multimodal import CENTRES, DIMENSIONS, NAMES, SD, WEIGHTS, two_mode_problem
+from test_multimodal import DIMENSIONS, NAMES, WEIGHTS, two_mode_problem
 
 from crashfit.case.priors import Prior
 from crashfit.errors import InputError
@@ -104,28 +103,8 @@ def test_the_cold_ensemble_samples_a_correlated_gaussian_exactly():
     assert all(0.0 < a < 1.0 for a in tempering["exchange_acceptance"])
 
 
-@dataclass(frozen=True)
-class MixtureParts:
-    """test_multimodal's two-mode target as prior (uniform) times likelihood (the mixture)."""
-
-    registry: ParameterRegistry
-
-    def log_parts(self, theta):
-        theta = np.atleast_2d(theta)
-        inside = self.registry.in_support(theta)
-        parts = [np.log(w) - 0.5 * np.sum(((theta - c) / SD) ** 2, axis=1)
-                 for w, c in zip(WEIGHTS, CENTRES, strict=True)]
-        return (np.where(inside, 0.0, -np.inf),
-                np.where(inside, logsumexp(np.stack(parts), axis=0), -np.inf))
-
-    def log_prob(self, theta):
-        prior, likelihood = self.log_parts(theta)
-        return prior + likelihood
-
-
 def test_tempering_finds_a_mode_no_walker_started_in_and_weighs_both_right():
     posterior, fit = two_mode_problem()
-    posterior = MixtureParts(posterior.registry)
     lonely = dataclasses.replace(fit, modes=fit.modes[:1])  # every walker starts in mode 1
     run = run_sampler(posterior, lonely, sampler="de+tempering", seed=2, walkers=32,
                       max_steps=6000, ess_target=2000.0)

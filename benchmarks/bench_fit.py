@@ -38,6 +38,7 @@ from crashfit.inference.convex_case import convex_start
 from crashfit.inference.forward import ForwardModel
 from crashfit.inference.likelihood import Posterior
 from crashfit.inference.lsq import fit_least_squares
+from crashfit.inference.pipeline import _delta_v  # the fit's own delta-V monitor
 from crashfit.inference.samplers import run_sampler
 from crashfit.inference.synthetic import synthetic_case
 
@@ -74,13 +75,6 @@ def synthetic_at_measured_speeds(case, seed: int):
         return synthetic_case(case, truth, np.random.default_rng(seed))
     except ValueError as exc:
         raise SystemExit(f"no synthetic case at the measured speeds: {exc}") from None
-
-
-def delta_v(posterior, theta) -> dict:
-    """Both delta-Vs of ``theta`` (N, P): the quantities the fit's stopping rule monitors
-    beside the parameters, as ``crashfit fit`` has it."""
-    predictions = posterior.forward(theta, runout=False)
-    return {f"delta_v_{i}": predictions[f"delta_v_{i}"] for i in (1, 2)}
 
 
 def worst_diagnostics(posterior, run):
@@ -193,7 +187,8 @@ def main() -> None:
     for name in samplers:
         start = time.perf_counter()
         run = run_sampler(posterior, lsq, seed=args.seed, progress=False,
-                          max_steps=args.max_steps, monitor=lambda theta: delta_v(posterior, theta),
+                          max_steps=args.max_steps,
+                          monitor=lambda theta: _delta_v(posterior.forward, theta),
                           **configuration(name))
         times[name] = wall = time.perf_counter() - start
         rates[name] = run.forward_evaluations / wall

@@ -11,6 +11,21 @@ the Campbell priors and the separation velocities, and must cover the true delta
 with its 90 % intervals about 90 % of the time, with ranks uniform, at the bundled cases'
 depth_sd (1 cm) and at a stress of 5 cm. The fits are least squares (the linearised posterior),
 about a second each; docs/inference.md ("Calibration") compares them with MCMC on 30 cases.
+
+The fit's likelihood is this generator's density. With E_crush(theta, k) = sum_i f_i (A_i k
+area_i + B_i k^2 half_square_i + G_i L_i) (CRASH3, the shapes' integrals, f_i the PDOF factors)
+and eps = log E_L(theta) - log E_crush(theta, k), the draws (theta, eps) ~ prior x N(0, sd^2),
+kept where a scale k > 0 exists, have in (theta, k) the density prior(theta) N(eps; 0, sd^2)
+|d eps / dk| on k > 0 (change of variables). So given the profiles' scale the posterior is
+prior(theta) N(eps; 0, sd^2) d log E_crush / d log k: the soft constraint times its Jacobian
+(``crush_energy_total_log_slope``, ``likelihood.crush_log_jacobian``), as the fit computes it.
+The redraws (E_L e^-eps below the no-damage energy f G L) need no term of their own: they are
+this density's restriction to k > 0, which every observed profile satisfies. Without the
+Jacobian, whose log varies across one case's posterior with a median sd of 0.075 and a
+correlation of -0.85 with b0 of car 1, the ranks of that b0 were not uniform at 1 cm (chi-square
+p 1.2e-4, docs/inference.md). With a depth error the fit compares E_L with the measured
+profiles' energy at an sd widened by the depth error's exact relative variance, and takes the
+Jacobian at the measured depths (their non-negative part): first order in the depth error.
 """
 
 import dataclasses
@@ -186,17 +201,8 @@ def test_measured_depths_carry_the_stated_error():
     assert stats.kstest(errors, "norm").pvalue > 0.01
 
 
-#: A known failure: with the packages installed on 2026-12-22 (numpy 2.4.6, scipy 1.17.1,
-#: cvxpy 1.9.4; the same with numpy 2.3.5, scipy 1.16.3, cvxpy 1.9.3) the ranks of
-#: campbell_b0_1 at a depth sd of 1 cm are not uniform: chi-square p 1.2e-4 over 100 cases
-#: (bins 11, 18, 5, 3, 4, 22, 12, 8, 9, 8) and 0.0069 over 200, with 90 % coverage 0.91. The
-#: same test passed on 2026-12-18 with that day's packages. Not yet explained.
-KNOWN_RANK_FAILURE = pytest.mark.xfail(
-    strict=True, reason="campbell_b0_1 ranks not uniform at depth sd 1 cm (see the comment)")
-
-
 @pytest.mark.slow
-@pytest.mark.parametrize("depth_sd", [pytest.param(0.01, marks=KNOWN_RANK_FAILURE), 0.05])
+@pytest.mark.parametrize("depth_sd", [0.01, 0.05])
 def test_simulation_based_calibration_through_campbell_and_depth_error(depth_sd):
     outcomes = sbc_outcomes(depth_sd)
     assert sum(o["rejected"] for o in outcomes) < 0.1 * N_CASES

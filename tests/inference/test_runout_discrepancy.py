@@ -136,7 +136,9 @@ def test_the_likelihood_adds_exactly_the_combined_sd_density(rest_case, numpy_ru
     # is its share of -ll exactly (the crush-depth normaliser is left out of both alike)
     posterior = Posterior(forward, runout=SIZE)
     r = np.concatenate([posterior.residuals(out), posterior.normaliser_residuals(out)], axis=1)
-    r_plain = Posterior(forward, runout=NO_RUNOUT_DISCREPANCY).residuals(out)
+    plain_posterior = Posterior(forward, runout=NO_RUNOUT_DISCREPANCY)
+    r_plain = np.concatenate([plain_posterior.residuals(out),
+                              plain_posterior.normaliser_residuals(out)], axis=1)
     np.testing.assert_allclose(0.5 * np.sum(r ** 2, axis=1) - 0.5 * np.sum(r_plain ** 2, axis=1),
                                plain - wide, rtol=1e-10)
     assert _Objective(posterior).batch(theta).shape[1] == r.shape[1] + len(
@@ -149,7 +151,9 @@ def test_zero_size_recovers_todays_likelihood_exactly(rest_case, numpy_runout):
     out = forward(theta)
     default = Posterior(forward)
     assert default.runout == NO_RUNOUT_DISCREPANCY  # the default (docs/inference.md)
-    assert default.normaliser_residuals(out).shape == (theta.shape[0], 0)
+    # only the crush-energy Jacobian's pseudo-residual, one per crush-energy item
+    crush_items = sum(item.kind == "crush_energy" for item in rest_case.evidence)
+    assert default.normaliser_residuals(out).shape == (theta.shape[0], crush_items)
     tiny = Posterior(forward, runout=RunoutDiscrepancy(path_fraction=1e-12, heading=1e-12))
     np.testing.assert_allclose(tiny.log_likelihood(out), default.log_likelihood(out),
                                rtol=1e-12)
@@ -165,7 +169,8 @@ def test_scenarios_without_rest_evidence_are_untouched(scenario):
     huge = RunoutDiscrepancy(path_fraction=2.0, heading=1.0, heading_fraction=1.0)
     plain, wide = Posterior(forward), Posterior(forward, runout=huge)
     assert np.array_equal(plain.log_prob(theta), wide.log_prob(theta))
-    assert wide.normaliser_residuals(forward(theta)).shape == (2, 0)
+    np.testing.assert_array_equal(wide.normaliser_residuals(forward(theta)),
+                                  plain.normaliser_residuals(forward(theta)))
 
 
 def test_the_case_table_sets_the_size_and_an_override_wins(rest_case):

@@ -19,6 +19,7 @@ from crashfit.physics.crush import (
     crush_energy_moments_under_depth_error,
     crush_moments,
     energy_from_moments,
+    energy_scale_slope_from_moments,
     equivalent_barrier_speed,
     pdof_factor,
     stiffness_from_campbell,
@@ -106,6 +107,23 @@ def test_uniform_profile_linear_in_width(depth, n, width, scale, a, b):
     assert base == pytest.approx(width * (a * depth + b * depth**2 / 2 + a * a / (2 * b)))
     assert r.centroid_offset == pytest.approx(0.0, abs=1e-12)
     assert r.centroid_depth == pytest.approx(depth / 2)
+
+
+@given(depth_profiles, widths, stiffness_as, stiffness_bs, st.floats(1.0, 2.0))
+def test_scale_slope_is_the_derivative_in_the_log_of_a_common_depth_factor(depths, width, a, b,
+                                                                           factor):
+    # E(k) = f (A k area + B k^2 half_square + G L): exact, so a central difference of the
+    # quadratic in k is exact up to rounding
+    h = 1e-4
+    moments = crush_moments(depths, width)
+    up = energy_from_moments(crush_moments((1 + h) * depths, width), a, b, factor)
+    down = energy_from_moments(crush_moments((1 - h) * depths, width), a, b, factor)
+    slope = energy_scale_slope_from_moments(moments, a, b, factor)
+    assert slope == pytest.approx((up - down) / (2 * h), rel=1e-6, abs=1e-6)
+    ratio = slope / energy_from_moments(moments, a, b, factor)
+    assert 0.0 <= ratio <= 2.0
+    if not np.any(depths):
+        assert slope == 0.0  # no crush: nothing scales
 
 
 @given(st.integers(2, 7), widths, stiffness_as, stiffness_bs)

@@ -19,6 +19,7 @@ from crashfit.physics.crush import (
     crush_energy_moments_under_depth_error,
     crush_moments,
     energy_from_moments,
+    energy_scale_slope_from_moments,
     pdof_factor,
 )
 from crashfit.physics.frames import collide, wrap_angle
@@ -110,14 +111,19 @@ class ForwardModel:
         if self.registry is None:
             object.__setattr__(self, "registry", ParameterRegistry.from_case(self.case))
         # the crush profiles are fixed: integrate them once, outside the hot path
-        moments = {}
+        moments, scale_moments = {}, {}
         for i, vehicle in zip((1, 2), self.case.vehicles, strict=True):
             profile = vehicle.crush
             if profile is not None:
                 stations = None if profile.stations is None else np.asarray(profile.stations)
-                moments[i] = (profile.side, crush_moments(np.asarray(profile.depths),
-                                                          profile.width, stations))
+                depths = np.asarray(profile.depths, dtype=float)
+                moments[i] = (profile.side, crush_moments(depths, profile.width, stations))
+                # the profile's scale is taken over its non-negative depths (a case file holds
+                # no others; a depth measured below zero is no crush)
+                scale_moments[i] = crush_moments(np.maximum(depths, 0.0), profile.width,
+                                                 stations)
         object.__setattr__(self, "_crush_moments", moments)
+        object.__setattr__(self, "_scale_moments", scale_moments)
 
     @property
     def evidence(self):
@@ -259,9 +265,13 @@ class ForwardModel:
         slope b1 <= 0 is no stiffness: its energy is NaN, so the sample is infeasible). A
         ``depth_sd`` gives the energy's relative sd under independent depth errors (exact
         variance, ``crush_energy_relative_sd_i``; ``crush_energy_total_relative_sd`` of the sum,
-        by which the likelihood widens the crush-energy sd).
+        by which the likelihood widens the crush-energy sd). ``crush_energy_total_log_slope`` is
+        ``d log E_crush / d log k`` of the total when every measured depth is scaled by one
+        factor k: the Jacobian by which the likelihood turns the crush-energy error into the
+        density of the profiles' scale (of their non-negative depths, so that it lies in
+        [0, 2]; for a case file's depths, which are never negative, the same).
         """
-        total = variance_total = None
+        total = variance_total = slope_total = scale_total = None
         for i, (side, moments) in self._crush_moments.items():
             profile = self.case.vehicles[i - 1].crush
             pdof = hit.pdof_1 if i == 1 else hit.pdof_2
@@ -281,6 +291,12 @@ class ForwardModel:
             energy = energy_from_moments(moments, stiffness_a, stiffness_b, factor)
             out[f"crush_energy_{i}"] = energy
             total = energy if total is None else total + energy
+            scale_moments = self._scale_moments[i]
+            slope = energy_scale_slope_from_moments(scale_moments, stiffness_a, stiffness_b,
+                                                    factor)
+            slope_total = slope if slope_total is None else slope_total + slope
+            scale_energy = energy_from_moments(scale_moments, stiffness_a, stiffness_b, factor)
+            scale_total = scale_energy if scale_total is None else scale_total + scale_energy
             if profile.depth_sd > 0:
                 stations = None if profile.stations is None else np.asarray(profile.stations)
                 _, variance = crush_energy_moments_under_depth_error(
@@ -291,6 +307,10 @@ class ForwardModel:
                         np.sqrt(variance) / energy, (n,))
                 variance_total = variance if variance_total is None else \
                     variance_total + variance
+        if total is not None:
+            with np.errstate(divide="ignore", invalid="ignore"):
+                out["crush_energy_total_log_slope"] = np.broadcast_to(slope_total / scale_total,
+                                                                      (n,))
         if variance_total is not None:
             with np.errstate(divide="ignore", invalid="ignore"):
                 out["crush_energy_total_relative_sd"] = np.broadcast_to(

@@ -6,7 +6,10 @@ at this sample's stiffness on the log scale, ``log(E_L / E_crush) / sd``, with `
 in quadrature by the relative sd that crush-depth measurement errors give the crush energy
 (when the profiles carry a ``depth_sd``). Crush-energy errors are multiplicative (a stiffness
 off by a factor, crush measured at the wrong height), so a factor of 2 too high and a factor
-of 2 too low cost the same. Where a run-out discrepancy is set (none by default), rest poses
+of 2 too low cost the same. What is measured is the profiles, not their energy: read as the
+density of the profiles' common scale k, the term carries the Jacobian ``d log E_crush / d log
+k`` (``crush_energy_total_log_slope``, :func:`crush_log_jacobian`), which depends on the
+stiffness and the PDOF factors. Where a run-out discrepancy is set (none by default), rest poses
 and obstacle stops are compared at the combined sd of their measurement and of the run-out
 model's own error, which grows with the predicted path and rotation
 (:mod:`crashfit.inference.runout_discrepancy`), with the density's normaliser.
@@ -35,7 +38,7 @@ from crashfit.inference.runout_discrepancy import (
 from crashfit.physics.frames import wrap_angle
 from crashfit.quantities import evidence_components
 
-__all__ = ["Posterior", "evidence_parts"]
+__all__ = ["Posterior", "crush_log_jacobian", "evidence_parts"]
 
 
 def evidence_parts(item) -> tuple[tuple[str, bool], ...]:
@@ -58,6 +61,23 @@ def _crush_scale(predictions: dict, sd: float) -> np.ndarray:
         return np.full((n, 1), sd)
     # log(E (1 + delta)) ~ log E + delta for small relative errors delta
     return np.sqrt(sd * sd + np.square(relative))[:, None]
+
+
+def crush_log_jacobian(predictions: dict) -> np.ndarray:
+    """(N,) ``log(d log E_crush / d log k)``: the log Jacobian from the crush-energy error eps to
+    the common scale k of the measured profiles.
+
+    The soft constraint ``log E_L = log E_crush(k) + eps``, eps ~ N(0, sd^2), read as how the
+    profiles arise (their shapes given, their scale k set by the energy), gives the profiles'
+    scale the density ``N(eps; 0, sd^2) |d eps / d log k|`` (change of variables, with
+    ``E_crush(k) = sum_i f_i (A_i k area_i + B_i k^2 half_square_i + G_i L_i)``, CRASH3). With
+    a stiffness prior the slope varies between samples: a stiffer no-damage threshold G L (a
+    larger b0) leaves a smaller share of the energy to the crush and a smaller slope. Where
+    nothing is crushed (slope 0) the profiles have no scale, and the term is 0.
+    """
+    slope = predictions["crush_energy_total_log_slope"]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(slope > 0, np.log(np.where(slope > 0, slope, 1.0)), 0.0)
 
 
 @dataclass(frozen=True)
@@ -131,16 +151,18 @@ class Posterior:
             per_item = -0.5 * (nu + 1.0) * np.log1p(r * r / nu)
         else:
             per_item = -0.5 * r * r
-        # crush_energy is a soft constraint log E_L = log E_crush + eps, eps ~ N(0, sd^2), on two
-        # model quantities: no observed variable carries a density, so no normalising term,
-        # except that a crush-depth error makes the sd differ between samples: then
-        # -log(scale / sd) = -log1p((relative / sd)^2) / 2 per sample (the density's own
-        # normaliser)
+        # crush_energy is a soft constraint log E_L = log E_crush + eps, eps ~ N(0, sd^2); the
+        # observed variable is the profiles' scale k, so the density carries the Jacobian
+        # d eps / d log k (crush_log_jacobian), and where a crush-depth error makes the sd differ
+        # between samples also -log(scale / sd) = -log1p((relative / sd)^2) / 2 per sample (the
+        # density's own normaliser)
         total = per_item.sum(axis=1)
         relative = predictions.get("crush_energy_total_relative_sd")
-        if relative is not None:
-            for item, _, sd, _ in self._layout:
-                if item.kind == "crush_energy":
+        for item, _, sd, _ in self._layout:
+            if item.kind == "crush_energy":
+                # the density of the profiles' scale: the Jacobian d log E_crush / d log k
+                total = total + crush_log_jacobian(predictions)
+                if relative is not None:
                     total = total - 0.5 * np.log1p(np.square(relative / sd[0]))
         # the run-out discrepancy's sd differs between samples: its normaliser, likewise
         for sd, scale, present in self._rest_scales(predictions):
@@ -160,11 +182,17 @@ class Posterior:
                     ~np.isnan(value)
 
     def normaliser_residuals(self, predictions: dict) -> np.ndarray:
-        """(N, M') pseudo-residuals of the run-out discrepancy's normaliser, for least squares
-        (none when its size is zero): 0.5 |r|^2 over them is minus its log normaliser."""
+        """(N, M') pseudo-residuals for least squares of the crush-energy Jacobian and of the
+        run-out discrepancy's normaliser (none when its size is zero): 0.5 |r|^2 over them is
+        minus their log density, up to a constant. The Jacobian's is
+        ``sqrt(2 (log 2 - log slope))``, the slope ``d log E_crush / d log k`` being at most 2.
+        """
         n = predictions["feasible"].shape[0]
-        columns = [rest_normaliser_residuals(sd, scale, present)
-                   for sd, scale, present in self._rest_scales(predictions)]
+        columns = [np.sqrt(2.0 * np.maximum(np.log(2.0) - crush_log_jacobian(predictions),
+                                            0.0))[:, None]
+                   for item, _, _, _ in self._layout if item.kind == "crush_energy"]
+        columns += [rest_normaliser_residuals(sd, scale, present)
+                    for sd, scale, present in self._rest_scales(predictions)]
         return np.concatenate(columns, axis=1) if columns else np.zeros((n, 0))
 
     def log_parts(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -1,8 +1,9 @@
 """Nonlinear least squares on all the evidence (scipy.optimize.least_squares), multi-start.
 
 Residuals are the whitened evidence residuals plus the priors as pseudo-observations
-(``ParameterRegistry.prior_pseudo_residuals``) and, with a run-out discrepancy, the
-pseudo-residuals of its normaliser (``Posterior.normaliser_residuals``); uniform priors enter
+(``ParameterRegistry.prior_pseudo_residuals``) and the pseudo-residuals of the crush-energy
+Jacobian and, with a run-out discrepancy, of its normaliser (``Posterior.normaliser_residuals``),
+so that the cost is minus the log posterior up to a constant; uniform priors enter
 and loguniform priors as box bounds only (loguniform is flat in log x, and priors of positive
 scales enter through the density of log x: ``ParameterRegistry.prior_pseudo_residuals``).
 Starting points: the convex momentum solution when given, the prior medians, and draws from the

@@ -38,6 +38,7 @@ __all__ = [
     "crush_energy_kernel",
     "crush_energy_moments_under_depth_error",
     "energy_from_moments",
+    "energy_scale_slope_from_moments",
     "pdof_factor",
     "threshold_energy",
     "equivalent_barrier_speed",
@@ -132,6 +133,18 @@ def energy_from_moments(moments: CrushMoments, stiffness_a, stiffness_b, factor=
     g = stiffness_a * stiffness_a / (2.0 * stiffness_b)
     return factor * (stiffness_a * moments.area + stiffness_b * moments.half_square
                      + g * moments.width)
+
+
+def energy_scale_slope_from_moments(moments: CrushMoments, stiffness_a, stiffness_b,
+                                    factor=1.0):
+    """``factor * (A area + 2 B half_square)``: the derivative ``dE / d log k`` of the CRASH3
+    energy when every depth is scaled by one factor k (at k = 1).
+
+    Area is linear and half_square quadratic in the depths, and ``G L`` does not depend on
+    them, so ``E(k) = f (A k area + B k^2 half_square + G L)``; divided by the energy it gives
+    ``d log E / d log k``, which lies in [0, 2] for A, B >= 0 (0 for an uncrushed profile).
+    """
+    return factor * (stiffness_a * moments.area + 2.0 * stiffness_b * moments.half_square)
 
 
 def _depth_weights(depths: np.ndarray, width, stations=None):

@@ -28,7 +28,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from bench_runout import SCENARIOS, VEHICLE, separation_states  # noqa: E402
 
-from crashfit.physics.runout import compiled_kernel, kernel_cache, simulate  # noqa: E402
+from crashfit.physics.runout import compiled_kernel, kernel_cache, lanes, simulate  # noqa: E402
 from crashfit.physics.runout.model import LANES, prepare  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -171,26 +171,26 @@ def phase_times(runs, repeats=3):
 
 
 def evaluation_time(conditions, repeats=200_000):
-    """Wall time (s) of one derivative evaluation per lane (the kernel's ``_derivative``, no
+    """Wall time (s) of one derivative evaluation per lane (``lanes.derivative``, no
     Jacobian, static loads) on the benchmark vehicle under ``conditions``, by a small compiled
     loop (compiled in process, some 20 s), best of five."""
     import math
 
     from numba import njit
 
-    ck = compiled_kernel
     model = prepare(VEHICLE, conditions)
-    a, b, locked, mu, ml, ms, k2, l2, cos_s, sin_s, static, tx, ty = ck.wheel_inputs(model)
+    a, b, locked, mu, ml, ms, k2, l2, cos_s, sin_s, static, tx, ty = \
+        compiled_kernel.wheel_inputs(model)
 
     @njit(error_model="numpy", fastmath={"contract"})
     def run(reps, a, b, locked, mu, ml, ms, k2, l2, cos_s, sin_s, static, tx, ty, mass,
             inertia, eps):
-        table = ck._new_table(a, b, static, tx, ty)
-        body = np.zeros((ck._BODY_ROWS, LANES))
+        table = lanes.new_table(a, b, static, tx, ty)
+        body = np.zeros((lanes.BODY_ROWS, LANES))
         one = np.ones(1)
         for lane in range(LANES):
-            ck._fill_lane(table, lane, 0, mu, ml, ms, k2, l2, cos_s, sin_s)
-            ck._fill_vehicle(table, body, lane, 0, a.reshape(1, 4), b.reshape(1, 4),
+            lanes.fill_lane(table, lane, 0, mu, ml, ms, k2, l2, cos_s, sin_s)
+            lanes.fill_vehicle(table, body, lane, 0, a.reshape(1, 4), b.reshape(1, 4),
                              static.reshape(1, 4), tx.reshape(1, 4), ty.reshape(1, 4),
                              mass * one, inertia * one, eps * one, one, one)
         point = np.zeros((8, LANES))
@@ -208,7 +208,7 @@ def evaluation_time(conditions, repeats=200_000):
         total = 0.0
         for r in range(reps):
             point[0, r % LANES] += 1e-9
-            ck._derivative(point, cs, table, locked, body, False, False, k, jmat, work, g)
+            lanes.derivative(point, cs, table, locked, body, False, False, k, jmat, work, g)
             total += k[0, 0]
         return total
 

@@ -47,14 +47,16 @@ import sys
 import numpy as np
 
 import runout_cases
-from crashfit.physics.runout import compiled_kernel, simulate
+from crashfit.physics.runout import compiled_kernel, lane_rest, simulate
 from crashfit.physics.runout.model import prepare
 
 request = json.load(sys.stdin)
 for name, value in request["patch"].items():
-    setattr(compiled_kernel, name, value)
+    for module in (compiled_kernel, lane_rest):
+        if hasattr(module, name):
+            setattr(module, name, value)
 if request["linear_first_guess"]:
-    compiled_kernel.first_rest_fraction = lambda clock0, rate0, clock_rest, span, linear: linear
+    lane_rest.first_rest_fraction = lambda clock0, rate0, clock_rest, span, linear: linear
 conditions = getattr(runout_cases, request["conditions"])
 y0 = [np.array(row) for row in request["y0"]]
 args, _ = simulate.compiled_arguments([(prepare(runout_cases.SEDAN, conditions), y0,
@@ -71,8 +73,9 @@ def interpreted_compiled_kernel(conditions, y0, tolerance, patch=None,
     """The compiled kernel's code run by the interpreter (numba's ``NUMBA_DISABLE_JIT``, in a
     child process) on SEDAN under the conditions named ``conditions`` (a name in this
     module), from the kernel's initial state y0 (8 arrays (n,)): (final states (8, n), times,
-    at rest). ``patch`` sets module constants of ``compiled_kernel`` first, which compiled
-    code takes as constants at compile time; ``linear_first_guess`` makes the rest location
+    at rest). ``patch`` sets module constants of ``compiled_kernel`` and ``lane_rest`` (where
+    the rest crossing is located) first, which compiled code takes as constants at compile
+    time; ``linear_first_guess`` makes the rest location
     start from the rest measure's linear interpolation instead of the Newton step."""
     request = {"conditions": conditions, "y0": [np.asarray(row).tolist() for row in y0],
                "tolerance": tolerance, "patch": patch or {},

@@ -14,7 +14,8 @@ least-squares modes and at prior draws (as ``bench_runout_cost.py`` builds them)
 benchmark's RF-locked scenario.
 
     python benchmarks/runout_step_trace.py [--n 300] [--sets ricsac-06,ricsac-10,rolling]
-                                           [--tolerance-factor F] [--json PATH]
+                                           [--tolerance-factor F] [--cornering-scale S]
+                                           [--json PATH]
 """
 
 from __future__ import annotations
@@ -33,7 +34,10 @@ from bench_runout_cost import CASES, posterior_runs, tallies  # noqa: E402
 
 from crashfit.physics import tires  # noqa: E402
 from crashfit.physics.runout import numpy_kernel, simulate  # noqa: E402
-from crashfit.physics.runout.control import rest_measure  # noqa: E402
+from crashfit.physics.runout.control import (  # noqa: E402
+    CORNERING_TOLERANCE_SCALE,
+    rest_measure,
+)
 from crashfit.physics.runout.dynamics import body_velocity, contact_slip  # noqa: E402
 from crashfit.physics.runout.model import prepare  # noqa: E402
 from crashfit.physics.runout.tableaux import DP_A, DP_E  # noqa: E402
@@ -66,9 +70,14 @@ def subset(sample, keep):
 
 def trace_explicit(model, y0, tol, max_step=simulate.DEFAULT_MAX_STEP,
                    switch_speed=simulate.SWITCH_SPEED,
-                   factor=simulate.EXPLICIT_TOLERANCE_FACTOR, max_steps=4000):
+                   factor=simulate.EXPLICIT_TOLERANCE_FACTOR, max_steps=4000,
+                   rolling_scale=CORNERING_TOLERANCE_SCALE):
     """Every explicit attempt of the trajectories y0 (8, n) under ``model``, as the compiled
-    kernel takes them: a dict of 1-D arrays, one entry per attempt."""
+    kernel takes them: a dict of 1-D arrays, one entry per attempt, and (``"y"``) the states
+    at the switch to the Rosenbrock scheme. ``rolling_scale`` multiplies the tolerance of the
+    steps that start with every free-rolling wheel in its cornering range, as
+    ``control.CORNERING_TOLERANCE_SCALE`` does in the kernel (1 traces the kernel without it).
+    """
     wheels, sample_all = numpy_kernel.wheel_groups(model)
     n = y0.shape[1]
     y = y0.copy()
@@ -101,6 +110,7 @@ def trace_explicit(model, y0, tol, max_step=simulate.DEFAULT_MAX_STEP,
         terms = error_terms(e, speed, sample["inv_decel"][0])
         ratio = terms.max(axis=0) * inv_tol
         accept = ratio <= 1.0
+        pending_scale = rolling_scale != 1.0
         g1 = rest_measure(y_new[0], y_new[1], y_new[2], 1 / rest_speed, 1 / rest_yaw)
         v_l, v_s = wheel_slips(ya, wheels, sample)
         v_l1, v_s1 = wheel_slips(y_new, wheels, sample)
@@ -110,6 +120,9 @@ def trace_explicit(model, y0, tol, max_step=simulate.DEFAULT_MAX_STEP,
         # and |tan alpha| over kappa (below 1: the side force in its linear, cornering range)
         reversal = np.abs(v_l) / np.maximum(lam * np.abs(v_s), 1e-300)
         cornering = np.abs(v_s) / np.maximum(kap * np.abs(v_l), 1e-300)
+        if pending_scale and cornering.size:
+            ratio = np.where(cornering.max(axis=0) < 1.0, ratio / rolling_scale, ratio)
+            accept = ratio <= 1.0
         records.append({
             "id": active.copy(), "t": t[active].copy(), "h": ha.copy(), "accept": accept,
             "ratio": ratio, "speed": speed, "yaw_rate": np.abs(ya[2]),
@@ -150,6 +163,7 @@ def trace_explicit(model, y0, tol, max_step=simulate.DEFAULT_MAX_STEP,
         active = active[moving]
     out = {key: np.concatenate([r[key] for r in records]) for key in records[0]}
     out["t_switch"] = t
+    out["y"] = y
     return out
 
 
@@ -176,7 +190,7 @@ def share(mask, weights=None):
 def summarise(label, traces, kernel_counts, n_traj):
     """Print the step distribution of one set; return its figures."""
     tr = {key: np.concatenate([t[key] for t in traces]) for key in traces[0]
-          if key != "t_switch"}
+          if key not in ("t_switch", "y")}
     acc = tr["accept"]
     n_att = acc.size
     figures = {"trajectories": n_traj, "attempts": n_att / n_traj,
@@ -300,10 +314,13 @@ def main(argv=None):
     parser.add_argument("--tolerance", type=float, default=simulate.DEFAULT_TOLERANCE)
     parser.add_argument("--tolerance-factor", type=float,
                         default=simulate.EXPLICIT_TOLERANCE_FACTOR)
+    parser.add_argument("--cornering-scale", type=float, default=CORNERING_TOLERANCE_SCALE,
+                        help="the tolerance multiple of steps with every free-rolling wheel in "
+                             "its cornering range (1: the kernel without it)")
     parser.add_argument("--json", default=None)
     args = parser.parse_args(argv)
     print(f"tolerance {args.tolerance:g} m, explicit factor {args.tolerance_factor:g}, "
-          f"switch speed {simulate.SWITCH_SPEED:g} m/s")
+          f"cornering scale {args.cornering_scale:g}, switch speed {simulate.SWITCH_SPEED:g} m/s")
     results = {}
     for name in args.sets.split(","):
         for label, runs in runs_for(name, args.n):
@@ -312,7 +329,8 @@ def main(argv=None):
             for vehicle, pose, velocity, yaw, conditions in runs:
                 y0 = np.array(simulate._initial(pose, velocity, yaw))
                 traces.append(trace_explicit(prepare(vehicle, conditions), y0, args.tolerance,
-                                             factor=args.tolerance_factor))
+                                             factor=args.tolerance_factor,
+                                             rolling_scale=args.cornering_scale))
                 n_traj += pose.shape[0]
             _, _, counts, _ = tallies(runs)
             results[label] = summarise(label, traces, counts, n_traj)

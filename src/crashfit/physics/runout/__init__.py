@@ -32,7 +32,7 @@ from crashfit.physics.runout.conditions import (
     RunoutConditions,
     check_runout_inputs,
 )
-from crashfit.physics.runout.control import MIN_DECELERATION
+from crashfit.physics.runout.control import CORNERING_TOLERANCE_SCALE, MIN_DECELERATION
 from crashfit.physics.runout.dynamics import SERIES_TURN_LIMIT
 from crashfit.physics.runout.inverse import (
     DEFAULT_REST_SD,
@@ -88,6 +88,7 @@ __all__ = [
     "DEFAULT_MAX_STEP",
     "DEFAULT_MAX_STEPS",
     "EXPLICIT_TOLERANCE_FACTOR",
+    "CORNERING_TOLERANCE_SCALE",
     "HAVE_NUMBA",
     "LANES",
     "SERIES_TURN_LIMIT",

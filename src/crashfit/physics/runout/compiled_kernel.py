@@ -19,6 +19,7 @@ import numpy as np
 from numba import njit, prange
 
 from crashfit.physics.runout.control import (
+    CORNERING_TOLERANCE_SCALE,
     rest_clock_rate,
     rest_measure,
     rest_measure_rate,
@@ -38,6 +39,7 @@ from crashfit.physics.runout.lanes import (
     fill_lane,
     fill_vehicle,
     new_table,
+    scale_cornering_errors,
 )
 from crashfit.physics.runout.model import LANES
 from crashfit.physics.runout.tableaux import (
@@ -176,6 +178,8 @@ def _run_phase(ids, ys, ts, hs, logs, steps, status, counts, sweeps, wheels, dec
                 derivative(point, cs, table, locked, body, False, transfer,
                             stages[st], jmat, work, g)
             error_ratio(DP_E, stages, h, y, inv_decel, inv_tol, ratio)
+            scale_cornering_errors(y, cs0, table, locked, 1.0 / CORNERING_TOLERANCE_SCALE,
+                                   ratio)
         else:  # Rosenbrock-W (ROS34PW2)
             for st in range(4):
                 stage_point(point, y, h, ROS_TA[st, :st], stages, True, 4)

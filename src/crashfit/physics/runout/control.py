@@ -14,6 +14,13 @@ import numpy as np
 
 #: Floor of the error norm's deceleration scale (m/s^2).
 MIN_DECELERATION = 0.1
+#: The compiled kernel's explicit steps that start with every free-rolling wheel within its
+#: cornering range (|tan alpha| < kappa, the side force below saturation) run at this multiple
+#: of their tolerance: there the error estimate is that of the lateral velocity, a mode the
+#: cornering stiffness damps within tens of milliseconds, and at 10 and 30 times the
+#: tolerance the rest poses of the convergence study and of the RICSAC rest posteriors did not
+#: move (docs/runout.md, "Where the explicit steps go").
+CORNERING_TOLERANCE_SCALE = 10.0
 
 
 def larger(a, b):

@@ -25,7 +25,7 @@ from crashfit.physics.runout.dynamics import (
 from crashfit.physics.runout.inlining import INLINE
 from crashfit.physics.runout.loads import consistent_acceleration
 from crashfit.physics.runout.model import LANES
-from crashfit.physics.tires import locked_force, rolling_wheel_force
+from crashfit.physics.tires import locked_force, rolling_wheel_force, to_wheel_frame
 
 #: Rows of the wheel table (row, wheel, lane).
 ROW_A, ROW_B, ROW_MU, ROW_MU_LONG, ROW_MU_LAT, ROW_KAPPA2, ROW_COS, ROW_SIN = range(8)
@@ -227,3 +227,30 @@ def new_table(a, b, static, tx, ty):
             table[ROW_TX, w, lane] = tx[w]
             table[ROW_TY, w, lane] = ty[w]
     return table
+
+
+@njit(**INLINE)
+def scale_cornering_errors(y, cs, table, locked, scale, ratio):
+    """Multiply the error ratio by ``scale`` in the lanes whose free-rolling wheels (at least
+    one) all run within their cornering range at the state y (heading cosine and sine cs):
+    |v_s| < kappa |v_l| in the wheel's frame, the side force below saturation
+    (``control.CORNERING_TOLERANCE_SCALE``)."""
+    free = False
+    for w in range(4):
+        if not locked[w]:
+            free = True
+    if not free:
+        return
+    for lane in range(LANES):
+        u, v = body_velocity(y[0, lane], y[1, lane], cs[0, lane], cs[1, lane])
+        inside = True
+        for w in range(4):
+            if not locked[w]:
+                wx, wy = contact_slip(u, v, y[2, lane], table[ROW_A, w, lane],
+                                      table[ROW_B, w, lane])
+                v_long, v_lat = to_wheel_frame(wx, wy, table[ROW_COS, w, lane],
+                                               table[ROW_SIN, w, lane])
+                if v_lat * v_lat >= table[ROW_KAPPA2, w, lane] * (v_long * v_long):
+                    inside = False
+        if inside:
+            ratio[lane] *= scale

@@ -179,7 +179,7 @@ def _run_phase(ids, ys, ts, hs, logs, steps, status, counts, sweeps, wheels, dec
                             stages[st], jmat, work, g)
             error_ratio(DP_E, stages, h, y, inv_decel, inv_tol, ratio)
             scale_cornering_errors(y, cs0, table, locked, 1.0 / CORNERING_TOLERANCE_SCALE,
-                                   ratio)
+                                   ratio, work)
         else:  # Rosenbrock-W (ROS34PW2)
             for st in range(4):
                 stage_point(point, y, h, ROS_TA[st, :st], stages, True, 4)

@@ -230,27 +230,32 @@ def new_table(a, b, static, tx, ty):
 
 
 @njit(**INLINE)
-def scale_cornering_errors(y, cs, table, locked, scale, ratio):
+def scale_cornering_errors(y, cs, table, locked, scale, ratio, work):
     """Multiply the error ratio by ``scale`` in the lanes whose free-rolling wheels (at least
     one) all run within their cornering range at the state y (heading cosine and sine cs):
     |v_s| < kappa |v_l| in the wheel's frame, the side force below saturation
-    (``control.CORNERING_TOLERANCE_SCALE``)."""
+    (``control.CORNERING_TOLERANCE_SCALE``). ``work`` (3, lanes) is scratch; every lane loop
+    compiles to SIMD code."""
     free = False
     for w in range(4):
         if not locked[w]:
             free = True
     if not free:
         return
+    u = work[0]
+    v = work[1]
+    margin = work[2]  # the least of kappa^2 v_l^2 - v_s^2 over the free wheels
     for lane in range(LANES):
-        u, v = body_velocity(y[0, lane], y[1, lane], cs[0, lane], cs[1, lane])
-        inside = True
-        for w in range(4):
-            if not locked[w]:
-                wx, wy = contact_slip(u, v, y[2, lane], table[ROW_A, w, lane],
+        u[lane], v[lane] = body_velocity(y[0, lane], y[1, lane], cs[0, lane], cs[1, lane])
+        margin[lane] = np.inf
+    for w in range(4):
+        if not locked[w]:
+            for lane in range(LANES):
+                wx, wy = contact_slip(u[lane], v[lane], y[2, lane], table[ROW_A, w, lane],
                                       table[ROW_B, w, lane])
                 v_long, v_lat = to_wheel_frame(wx, wy, table[ROW_COS, w, lane],
                                                table[ROW_SIN, w, lane])
-                if v_lat * v_lat >= table[ROW_KAPPA2, w, lane] * (v_long * v_long):
-                    inside = False
-        if inside:
-            ratio[lane] *= scale
+                margin[lane] = min(margin[lane], table[ROW_KAPPA2, w, lane]
+                                   * (v_long * v_long) - v_lat * v_lat)
+    for lane in range(LANES):
+        ratio[lane] = ratio[lane] * scale if margin[lane] > 0.0 else ratio[lane]

@@ -126,6 +126,8 @@ def test_scenario_a_least_squares_regression_floor(capsys):
 # departure   6      40.6 % (2.38 m/s)  6.92 m/s  11/12                  5/12    5/12   -
 # crush       7      29.6 % (2.65 m/s)  6.41 m/s  13/14                  7/14    8/14   -
 #
+# With the crush-energy Jacobian (2026-12-22) the same run gives 8.8 %, 4.52 m/s, 10/12;
+# 40.6 %, 7.08 m/s, 11/12; 29.5 %, 6.43 m/s, 14/14, the comparisons as above.
 # The run took 9.5 min on 2 shared cores. Same slack as above; coverage also allows one vehicle,
 # as the interval ends are Monte Carlo estimates.
 MCMC_FLOORS = {

@@ -119,9 +119,10 @@ class ForwardModel:
                 depths = np.asarray(profile.depths, dtype=float)
                 moments[i] = (profile.side, crush_moments(depths, profile.width, stations))
                 # the profile's scale is taken over its non-negative depths (a case file holds
-                # no others; a depth measured below zero is no crush)
-                scale_moments[i] = crush_moments(np.maximum(depths, 0.0), profile.width,
-                                                 stations)
+                # no others; a depth measured below zero is no crush): None when they are all
+                # non-negative, and the energy's own moments serve
+                scale_moments[i] = None if np.all(depths >= 0) else crush_moments(
+                    np.maximum(depths, 0.0), profile.width, stations)
         object.__setattr__(self, "_crush_moments", moments)
         object.__setattr__(self, "_scale_moments", scale_moments)
 
@@ -292,10 +293,14 @@ class ForwardModel:
             out[f"crush_energy_{i}"] = energy
             total = energy if total is None else total + energy
             scale_moments = self._scale_moments[i]
+            if scale_moments is None:
+                scale_moments, scale_energy = moments, energy
+            else:
+                scale_energy = energy_from_moments(scale_moments, stiffness_a, stiffness_b,
+                                                   factor)
             slope = energy_scale_slope_from_moments(scale_moments, stiffness_a, stiffness_b,
                                                     factor)
             slope_total = slope if slope_total is None else slope_total + slope
-            scale_energy = energy_from_moments(scale_moments, stiffness_a, stiffness_b, factor)
             scale_total = scale_energy if scale_total is None else scale_total + scale_energy
             if profile.depth_sd > 0:
                 stations = None if profile.stations is None else np.asarray(profile.stations)

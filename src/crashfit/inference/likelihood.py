@@ -76,8 +76,7 @@ def crush_log_jacobian(predictions: dict) -> np.ndarray:
     nothing is crushed (slope 0) the profiles have no scale, and the term is 0.
     """
     slope = predictions["crush_energy_total_log_slope"]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return np.where(slope > 0, np.log(np.where(slope > 0, slope, 1.0)), 0.0)
+    return np.log(np.where(slope > 0, slope, 1.0))
 
 
 @dataclass(frozen=True)
